@@ -91,16 +91,25 @@ def _value(e: dict, key: str):
     return str(v) + (f" {unit}" if unit else "")
 
 
+#: The summary table quotes at most this many headline numbers per claim; the claim's own
+#: subsection lists all of its evidence.
+HEADLINE_CELL_MAX = 3
+
+
 def _numbers_cell(c: dict, i: int, sid: str) -> list:
     parts: list = []
-    for k, e in enumerate(c["headline"]):
+    shown = c["headline"][:HEADLINE_CELL_MAX]
+    for k, e in enumerate(shown):
         j = next((j for j, x in enumerate(c["evidence"]) if x == e), None)
         key = (f"{sid}.claims.{i}.evidence.{j}.value" if j is not None
                else f"{sid}.claims.{i}.headline.{k}.value")
         parts += [e["what"], " = ", _value(e, key)]
         if e["reading"]:
             parts += [" [", e["reading"], "]"]
-        parts.append("; " if k < len(c["headline"]) - 1 else "")
+        parts.append("; " if k < len(shown) - 1 else "")
+    more = len(c["headline"]) - len(shown)
+    if more > 0:
+        parts.append("; more in the claim's subsection")
     return parts or ["see below"]
 
 

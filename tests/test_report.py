@@ -188,3 +188,16 @@ def test_interrupted_report_leaves_the_previous_one(tmp_path, monkeypatch):
         build_report(out, quick=True, only=["model"], pdf=False, fresh=True)
     assert (out / "report.md").read_text() == before
     assert [p.name for p in tmp_path.iterdir()] == ["rep"]
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("z3^2 + z4^2", r"z3\textsuperscript{2} + z4\textsuperscript{2}"),
+    ("e ~ omega0^(-p)", r"e \textasciitilde{} omega0\textsuperscript{-p}"),
+    ("R^2 x S^1", r"R\textsuperscript{2} x S\textsuperscript{1}"),
+    ("a lone ^ stays", r"a lone \textasciicircum{} stays"),
+    ("100% & $5 #1", r"100\% \& \$5 \#1"),
+])
+def test_latex_escape_sets_ascii_powers_as_superscripts(text, expected):
+    from sourceseek.document import latex_escape
+
+    assert latex_escape(text) == expected

@@ -147,13 +147,31 @@ _TEX_ESC = {
 _BREAK_AFTER = {"_", "=", "/", ","}
 
 
-def latex_escape(text: str) -> str:
-    """Escape LaTeX's special characters in plain text (with break points after _ = / ,)."""
+_SUPERSCRIPT = re.compile(r"\^(?:\(([^()]*)\)|(-?[A-Za-z0-9.]+))")
+
+
+def _escape_chars(text: str) -> str:
     out = []
     for c in text:
         out.append(_TEX_ESC.get(c, c))
         if c in _BREAK_AFTER:
             out.append(r"\allowbreak{}")
+    return "".join(out)
+
+
+def latex_escape(text: str) -> str:
+    """Escape LaTeX's special characters in plain text (with break points after _ = / ,).
+
+    A power written in ASCII, ``x^2`` or ``omega0^(-p)``, is set as a superscript.
+    """
+    out = []
+    pos = 0
+    for m in _SUPERSCRIPT.finditer(text):
+        out.append(_escape_chars(text[pos : m.start()]))
+        exponent = m.group(1) if m.group(1) is not None else m.group(2)
+        out.append(r"\textsuperscript{" + _escape_chars(exponent) + "}")
+        pos = m.end()
+    out.append(_escape_chars(text[pos:]))
     return "".join(out)
 
 
