@@ -201,10 +201,16 @@ def build_proof(reading: Reading | None = None, loop: ClosedLoop | None = None) 
         "conclusion", "the largest invariant set in {dV/dt = 0} lies in {z1 = z1*, z2 = z2*}",
         all(proof.step(s).ok for s in ("V_dot", "M_dot_reduced", "M_on_set")),
         detail="LaSalle's invariance principle (Khalil, Thm. 3.4) with bounded trajectories"))
+    failed = [s.id for s in proof.steps if s.status == "failed"]
     proof.conclusion = (
-        "Every identity of the proof holds for every twice-differentiable J. Convergence rests on "
-        "two field properties only: bounded trajectories (radial unboundedness) and grad J = 0 "
-        "only at the maximizer; strict concavity is sufficient for the latter, not necessary."
+        ("Every identity of the proof holds for every twice-differentiable J under this reading. "
+         if not failed else "Under this reading " + ("the steps " if len(failed) > 1 else
+                                                       "the step ")
+         + ", ".join(failed) + (" fail" if len(failed) > 1 else " fails")
+         + ", so the proof does not go through as written. ")
+        + "Convergence rests on the two field hypotheses the proof takes, not on the identities: "
+        "bounded trajectories (radial unboundedness) and grad J = 0 only at the maximizer "
+        "(strict concavity gives the latter but is not needed for it)."
     )
     return proof
 

@@ -31,7 +31,14 @@ import sympy as sp
 from sourceseek import averaging as A
 from sourceseek import symbols as S
 from sourceseek.fields import FIELDS
-from sourceseek.proof import Proof, check_identity, definition, implication, proof_main
+from sourceseek.proof import (
+    Proof,
+    check_identity,
+    definition,
+    holds,
+    implication,
+    proof_main,
+)
 from sourceseek.readings import Reading
 
 PROOF_ID = "prop2"
@@ -126,10 +133,11 @@ def build_proof(reading: Reading | None = None) -> Proof:
     st = check_identity(
         "M_dot_derived", "dM/dtau as printed, along the averaged system as derived",
         derived.lie_derivative(Mv), printed_Mdot, label="eq:M_in_omega")
-    if st.status == "failed":
+    flipped = printed_Mdot - 2 * (a * k2 / w0) * Mp**2
+    if st.status == "failed" and holds(derived.lie_derivative(Mv), flipped):
         st.finding = ("with the heading rate as derived, the last term of dM/dtau is "
-                      "-(a k2/omega0)(...)^2; it is non-zero wherever the printed one is, so the "
-                      "LaSalle conclusion is unaffected")
+                      "-(a k2/omega0)(...)^2 (checked as an identity); it is non-zero wherever "
+                      "the printed one is, so the LaSalle conclusion is unaffected")
     proof.add(st)
     proof.add(check_identity(
         "orthogonal", "[C_z1 c1 z~1, C_z2 c2 z~2] is orthogonal to [-C_z2 c2 z~2, C_z1 c1 z~1]",
@@ -149,6 +157,11 @@ def build_proof(reading: Reading | None = None) -> Proof:
         detail="bounded sublevel sets of V, dV/dtau <= 0, and dM/dtau != 0 on M = 0 away from "
                "the origin: the largest invariant set is z~1avg = z~2avg = 0"))
     # --- the assumptions of the averaging step ---------------------------------------
+    try:
+        pl = A.phase_locked_model(FIELDS["quadratic_general"], rd)
+        pl_error = None
+    except ValueError as exc:
+        pl, pl_error = None, str(exc)
     lim = A.standard_form_limits(rd)
     slow = all(v == 0 for v in lim.values())
     proof.add(implication(
@@ -159,12 +172,13 @@ def build_proof(reading: Reading | None = None) -> Proof:
         detail="limits of d/dtau (z~1, z~2, theta~) as omega0 -> infinity with Delta, z3, z4 "
                "fixed; all must vanish for the variables to be frozen over a period",
         finding=None if slow else (
-            "the rates of z~1, z~2 and theta~ in the time scale tau stay O(1) as omega0 grows: "
-            "with the dither a*omega0 entering the heading through "
-            "-k2 a omega0 sin(theta - omega0 t), the heading is not slow; it phase-locks to the "
-            "dither (theta = omega0 t + psi0, sin psi0 = -1/(k2 a), when k2 a > 1), so z3, z4 "
-            "cannot be frozen over a dither period and the printed averaged system is not the "
-            "average of the closed loop")))
+            "the limits above are not all zero: the rates of "
+            + ", ".join(k.replace("_tilde", "~") for k, v in lim.items() if v != 0)
+            + " in the time scale tau stay O(1) as omega0 grows, so z3, z4 cannot be frozen "
+            "over a dither period and the printed averaged system is not the average of the "
+            "closed loop" + ("" if pl is None else (
+                f"; under this reading the heading phase-locks to the dither instead (theta = "
+                f"omega0 t + psi0 with sin psi0 = {sp.sstr(pl.psi0['sin'])}, for k2 a > 1)")))))
     meas = _measure_slowness(rd)
     turns = meas.get("heading_turns_per_period_mean")
     proof.add(implication(
@@ -176,17 +190,15 @@ def build_proof(reading: Reading | None = None) -> Proof:
                    f"{meas['heading_turns_per_period_min']:.4f}); oscillation radius "
                    f"{meas['oscillation_radius_mean_m']:.4f} m" if turns is not None
                    else meas.get("error", "simulation failed"))),
-        finding=None if (turns is not None and abs(turns) < 0.05) else (
-            "the heading turns once per dither period: it is locked to the dither, not slow")))
+        finding=None if (turns is None or abs(turns) < 0.05) else (
+            f"the heading advances {turns:.3f} turns per dither period: it moves with the "
+            "dither, not slowly")))
     proof.context["slowness_measurement"] = meas
     # --- the corrected averaged model ----------------------------------------------------
-    try:
-        pl = A.phase_locked_model(FIELDS["quadratic_general"], rd)
-    except ValueError as exc:
+    if pl is None:
         proof.add(implication("corrected_model", "corrected (phase-locked) averaged model",
-                              False, detail=f"not applicable under this reading: {exc}"))
-        pl = None
-    if pl is not None:
+                              False, detail=f"not applicable under this reading: {pl_error}"))
+    else:
         c0 = pl.psi0["cos"]
         proof.add(definition(
             "corrected_model", "corrected averaged model (phase-locked frame): d/dt of the "
@@ -210,16 +222,45 @@ def build_proof(reading: Reading | None = None) -> Proof:
             detail="V = J* - J(c) is radially unbounded and dV/dt = 0 only at the maximizer: "
                    "the center of the dither circle converges to the source for every "
                    "initial condition (global, not only near the maximizer)"))
-    proof.conclusion = (
-        "The Lyapunov/LaSalle argument is correct for the averaged system as printed (and for "
-        "the one the Appendix's procedure gives, whose heading rate has the opposite sign). The "
-        "averaging step that produces it is not: the heading is locked to the dither, not "
-        "slow, so the printed system is not the closed loop's average, and its averaging error "
-        "does not vanish as omega0 grows (sourceseek averaging). The corrected phase-locked "
-        "averaged model keeps the conclusion: its center converges to the source, and its "
-        "averaging error is measured to be of order 1/omega0."
-    )
+    proof.conclusion = _conclusion(proof)
     return proof
+
+
+def _conclusion(proof: Proof) -> str:
+    """The proof's conclusion, worded from the statuses of its steps."""
+
+    def ok(*ids):
+        return all(proof.step(i).status != "failed" for i in ids)
+
+    lasalle = ("V_dot", "M_dot", "orthogonal", "lagrange")
+    parts = []
+    if ok(*lasalle):
+        parts.append("The Lyapunov/LaSalle argument is correct for the averaged system as "
+                     "printed")
+    else:
+        parts.append("The Lyapunov/LaSalle argument fails for the averaged system as printed "
+                     "(steps " + ", ".join(i for i in lasalle if not ok(i)) + ")")
+    if ok("V_dot_derived"):
+        parts[-1] += (" and dV/dtau keeps its form along the averaged system the Appendix's "
+                      "procedure gives")
+    parts[-1] += "."
+    assumptions = [i for i in ("slow_variables", "slow_heading_measured") if not ok(i)]
+    if assumptions:
+        parts.append("The averaging step that produces the averaged system is not justified "
+                     "under this reading (" + ("steps " if len(assumptions) > 1 else "step ")
+                     + ", ".join(assumptions) + (" fail" if len(assumptions) > 1 else " fails")
+                     + "), so the "
+                     "printed system need not be the closed loop's average; how far it is "
+                     "from it is measured by sourceseek averaging.")
+    else:
+        parts.append("The assumptions of the averaging step hold under this reading.")
+    if ok("corrected_model") and any(s.id == "corrected_V_dot" for s in proof.steps):
+        parts.append("Along the corrected phase-locked averaged model d/dt (J* - J(c)) <= 0 "
+                     + ("holds as an identity: the center of the dither circle converges to the "
+                        "source." if ok("corrected_V_dot") else "does not hold as an identity."))
+    else:
+        parts.append("The corrected phase-locked model does not apply under this reading.")
+    return " ".join(parts)
 
 
 REPORT_SECTION = {"id": "prop2", "title": "Proposition 2: executable proof and the Appendix",

@@ -49,6 +49,10 @@ def test_plus90_violates_only_the_crossproduct_definition():
     failed = [s.id for s in proof.steps if s.status == "failed"]
     assert failed == ["crossproduct"]
     assert proof.step("M_on_set").status == "verified"
+    # the conclusion follows the steps: it names the failed one instead of claiming all hold
+    assert "the step crossproduct fails" in proof.conclusion
+    assert "Every identity" not in proof.conclusion
+    assert "Every identity" in prove("prop1").conclusion
 
 
 def test_latex_is_rendered_with_labels():

@@ -49,7 +49,7 @@ from . import symbols as S
 from .fields import FIELDS, Field
 from .limits import symbolic_time_limit
 from .model import THETA0, Z10, Z20, ClosedLoop
-from .proof import Step, check_identity
+from .proof import Step, check_identity, holds
 from .readings import Reading
 
 __all__ = [
@@ -342,15 +342,22 @@ def _appendix_steps(reading: Reading) -> list[Step]:
     st = check_identity(
         "first_delta_expansion", "expansion of Delta(lambda) sin(lambda) under the integral of "
         "eq:first_delta", sp.expand(Dl * sp.sin(lam)), printed_expansion, label="eq:first_delta")
-    if st.status == "failed":
-        st.finding = ("The c2 cross term is printed with z~1 where (z~2 - a cos)^2 sin gives "
-                      "-2 a z~2 sin cos; the difference integrates to zero over a period, so "
-                      "eq:first_delta's result is unaffected.")
-    steps.append(st)
-    steps.append(check_identity(
+    harmless = check_identity(
         "first_delta_typo_harmless", "the printed expansion and the correct one have the same "
         "period integral", _window_average(printed_expansion),
-        _window_average(Dl * sp.sin(lam)), label="eq:first_delta"))
+        _window_average(Dl * sp.sin(lam)), label="eq:first_delta")
+    # the wording of the finding is stated only where a computation backs it
+    typo = 2 * a * c2 * (zt2 - zt1) * sp.sin(lam) * sp.cos(lam)
+    if st.status == "failed" and holds(sp.expand(Dl * sp.sin(lam)) - printed_expansion, typo):
+        st.finding = ("The c2 cross term is printed with z~1 where (z~2 - a cos)^2 sin gives "
+                      "-2 a z~2 sin cos (the residual is exactly 2 a c2 (z~2 - z~1) sin cos)"
+                      + ("; the difference integrates to zero over a period, so "
+                         "eq:first_delta's result is unaffected (step "
+                         "first_delta_typo_harmless)." if harmless.status == "verified" else
+                         "; the difference does not integrate to zero over a period (step "
+                         "first_delta_typo_harmless)."))
+    steps.append(st)
+    steps.append(harmless)
     steps.append(check_identity(
         "first_delta", "integral of Delta sin over [tau, tau + 2k pi] = -2 k pi a c1 z~1",
         sp.integrate(sp.expand(Dl * sp.sin(lam)), (lam, tau, tau + 2 * sp.pi * kP)),
@@ -385,10 +392,9 @@ def _appendix_steps(reading: Reading) -> list[Step]:
         if general.status == "failed" and st.status == "verified":
             notes.append("holds only for theta* = 0: the printed equation writes cos(theta~avg) "
                          "for z3 = cos(theta~ + theta*)")
-        if st.status == "failed" and sid == "theta_avg":
-            notes.append("the printed averaged heading rate has the opposite sign of what "
-                         "eq:tilde_theta gives: the integrand of eq:theta_avg_dot drops the "
-                         "leading minus sign of eq:tilde_theta")
+        if st.status == "failed" and holds(avg[key].subs(ths, 0), -printed):
+            notes.append(f"the printed averaged {key} rate is exactly the negative of what the "
+                         f"period average gives")
         st.finding = "; ".join(notes) or None
         steps.append(st)
     # eq:theta_avg_dot: the printed integrand vs eq:tilde_theta
@@ -399,8 +405,9 @@ def _appendix_steps(reading: Reading) -> list[Step]:
                         "eq:tilde_theta with the estimate written out", model_int_th,
                         printed_int_th, label="eq:theta_avg_dot",
                         name=r"\frac{d\tilde\theta}{d\tau}(\lambda)")
-    if st.status == "failed":
-        st.finding = "the integrand drops the leading minus sign of eq:tilde_theta"
+    if st.status == "failed" and holds(model_int_th, -printed_int_th):
+        st.finding = ("the printed integrand is exactly the negative of eq:tilde_theta's: it "
+                      "drops the leading minus sign")
     steps.append(st)
     steps.append(check_identity(
         "theta_avg_from_printed_integrand", "the printed averaged heading rate follows from the "
@@ -416,8 +423,9 @@ def _appendix_steps(reading: Reading) -> list[Step]:
         st = check_identity(f"matrix_{name}", f"row {i + 1} of the final averaged matrix "
                             f"(d{name}/dtau)", derived.rhs[i], printed.rhs[i],
                             label="Appendix, final matrix", name=rf"\frac{{d{tex}}}{{d\tau}}")
-        if st.status == "failed":
-            st.finding = "inherits the sign error of the averaged heading rate"
+        if st.status == "failed" and holds(derived.rhs[i], -printed.rhs[i]):
+            st.finding = ("the printed row is exactly the negative of the derived one: it "
+                          "inherits the sign of the printed averaged heading rate")
         steps.append(st)
     return steps
 

@@ -299,6 +299,23 @@ def _is_zero(r) -> bool:
     return r == 0
 
 
+def holds(lhs, rhs) -> bool:
+    """Whether ``lhs == rhs`` is an identity (the residual test of :func:`check_identity`).
+
+    Used to back a finding's wording by a computation: e.g. "the printed equation has the
+    opposite sign" is stated only when ``holds(derived, -printed)``.
+
+    Parameters
+    ----------
+    lhs, rhs : sympy.Expr or sympy.Matrix
+
+    Returns
+    -------
+    bool
+    """
+    return _is_zero(_residual(lhs, rhs, _simplify))
+
+
 def _witness(residual, seed: int = 0, tries: int = 20) -> dict | None:
     """A point where `residual` is numerically non-zero (None if none found)."""
     comps = list(residual) if isinstance(residual, sp.MatrixBase) else [residual]
