@@ -66,6 +66,11 @@ def test_refuses_and_names_the_token(text, token):
     ("1" * 40 + "*z1", "numbers"),
     ("1/0", "division by zero"),
     ("0**-1", "0 to a non-positive power"),
+    # numbers the expression computes are bounded too, before any big-integer work
+    ("(((9)**32)**32)**32*z1**2", "exceeds 10\\^300"),
+    ("(((((9)**32)**32)**32)**32)**32", "exceeds 10\\^300"),
+    ("(0.5**32)**32*z1", "exceeds 10\\^300"),
+    ("1e15*" * 21 + "z1", "exceeds 10\\^300"),
     ("", "empty"),
     ("   ", "empty"),
     ("z1 +", "not a formula"),

@@ -49,6 +49,7 @@ HOSTILE_FIELDS = [
     ("`z1`", "backticks"),
     ("open('/etc/passwd')", "refused"),
     ("z1**(10**10)", "exponent exceeds"),
+    ("(((9)**32)**32)**32*z1**2", "in magnitude"),
     ("((((z1**9)**9)**9)**9)", "degree"),
     ("z1+" * 34000 + "z1", "too long"),
     ("z1 + foo", "unknown name"),

@@ -23,6 +23,7 @@ polynomial-degree bound of :data:`MAX_DEGREE`.
 from __future__ import annotations
 
 import ast
+import math
 from fractions import Fraction
 
 import sympy as sp
@@ -38,6 +39,7 @@ __all__ = [
     "MAX_DEGREE",
     "MAX_DEPTH",
     "MAX_EXPONENT",
+    "MAX_MAGNITUDE",
     "MAX_NODES",
     "VARIABLES",
     "parse_expression",
@@ -49,6 +51,9 @@ MAX_DEPTH = 200
 MAX_EXPONENT = 32
 MAX_DEGREE = 64
 MAX_LITERAL = 1e15
+#: Decimal orders of magnitude any number the expression computes may span (|log10| bound):
+#: ``(9**32)**32`` is refused before the power is formed, not after hours of big-integer work.
+MAX_MAGNITUDE = 300
 
 #: Names a field expression may use, and the symbols they stand for.
 VARIABLES: dict[str, sp.Symbol] = {
@@ -230,6 +235,15 @@ class _Builder:
             )
         if base == 0 and float(expo) <= 0:
             raise _refuse(self.text, node, _token(self.text, node), "0 to a non-positive power")
+        if base.is_number and base != 0:
+            lb = _log10_abs(base)
+            if lb is None or abs(float(expo)) * abs(lb) > MAX_MAGNITUDE:
+                raise _refuse(
+                    self.text,
+                    node,
+                    _token(self.text, node),
+                    f"the number this power makes exceeds 10^{MAX_MAGNITUDE} in magnitude",
+                )
         power = sp.Pow(base, expo)
         if base.is_number and not sp.Abs(power).is_finite:
             raise _refuse(self.text, node, _token(self.text, node), "not a finite number")
@@ -241,6 +255,12 @@ class _Builder:
             raise ExpressionError(f"expression degree exceeds the limit {MAX_DEGREE}")
         if x.is_number and (x.has(sp.zoo, sp.oo, -sp.oo, sp.nan)):
             raise ExpressionError("expression is not a finite number")
+        for c in ([x] if x.is_number else x.atoms(sp.Number)):
+            lc = _log10_abs(c) if c != 0 else 0.0
+            if lc is None or abs(lc) > MAX_MAGNITUDE:
+                raise ExpressionError(
+                    f"a number in the expression exceeds 10^{MAX_MAGNITUDE} in magnitude"
+                )
         return x, degree
 
     def _call(self, node: ast.Call, depth: int) -> tuple[sp.Expr, int]:
@@ -346,3 +366,14 @@ def as_expr(value) -> sp.Basic:
     if isinstance(value, np.generic):
         return as_expr(value.item())
     raise TypeError(f"not a number or a SymPy object: {type(value).__name__}")
+
+
+def _log10_abs(x: sp.Expr) -> float | None:
+    """log10 of |x| for a non-zero number, computed without forming huge floats (None: unknown)."""
+    if x.is_Rational:
+        return math.log10(abs(int(x.p))) - math.log10(int(x.q))
+    try:
+        v = float(sp.log(sp.Abs(x), 10).evalf(15))
+    except (TypeError, ValueError, OverflowError):
+        return None
+    return v if math.isfinite(v) else None
