@@ -30,8 +30,11 @@ from sourceseek.plots import averaging_error_figure, save_figure
 REPORT_SECTION = {"id": "averaging", "title": "The averaging error of the ESC loop", "order": 45}
 IC = (-7.0, 6.0, 90.0)
 QUICK_OMEGA0 = (20.0, 60.0, 180.0)
-K2A_SCAN_A = (0.075, 0.2, 0.5, 0.04)  # with k2 = 20: k2 a = 1.5, 4, 10, 0.8
+#: dither amplitudes of the k2 a scan (with the Sec. V gain k2 they span k2 a from below 1 to 10)
+K2A_SCAN_A = (0.075, 0.2, 0.5, 0.04)
 K2A_OMEGA0 = (40.0, 80.0, 160.0, 320.0)
+K2A_T = 10.0
+K2A_READING = {"washout_init": "steady"}
 
 
 def run(*, quick: bool = False) -> dict:
@@ -56,10 +59,17 @@ def run(*, quick: bool = False) -> dict:
     scan = []
     if not quick:
         for a in K2A_SCAN_A:
-            r = averaging_error_sweep("quadratic", IC, omega0=K2A_OMEGA0, T=10.0,
-                                      set_values={"a": a}, reading={"washout_init": "steady"})
-            scan.append({"a": a, "k2a": 20.0 * a, "result": r})
+            r = averaging_error_sweep("quadratic", IC, omega0=K2A_OMEGA0, T=K2A_T,
+                                      set_values={"a": a}, reading=dict(K2A_READING))
+            scan.append({"a": a, "k2a": r.params["k2"] * r.params["a"], "result": r})
     out["k2a_scan"] = scan
+    return out
+
+
+def _joined(parts, sep=", "):
+    out = []
+    for i, p in enumerate(parts):
+        out += ([sep] if i else []) + [p]
     return out
 
 
@@ -155,8 +165,12 @@ def report_section(ctx):
                          if r.order_paper_tail is not None else "n/a"])
         blocks += [Heading("Domain of validity: k2 a", 2),
                    Para(["The corrected model needs phase locking, k2 a > 1. Orders over omega0 "
-                         "in ", str(list(K2A_OMEGA0)),
-                         " rad/s, T = 10 s, washout steady, k2 = 20:"]),
+                         "in {", *_joined([Num(f"{base}.omega0[{i}]", w, "g")
+                                           for i, w in enumerate(r.omega0)]),
+                         "} rad/s, T = ",
+                         Num(f"{base}.T", r.T, "g", "s"), ", washout ",
+                         r.reading["washout_init"], ", k2 = ",
+                         Num(f"{base}.params.k2", r.params["k2"], "g"), ":"]),
                    Table(["k2 a", "order corrected", "tail order paper"], rows)]
     sec.blocks = blocks
     sec.results = R

@@ -108,6 +108,23 @@ def _crossval(T: float, quick: bool) -> dict:
     return out
 
 
+def _locked_orbit(ps, reading: Reading) -> tuple[float, float]:
+    """psi0 [rad] and rho0 [m] of the phase-locked model at `ps` (NaN when it does not lock)."""
+    from sourceseek import averaging
+    from sourceseek import symbols as S
+    from sourceseek.fields import FIELDS
+
+    sub = {getattr(S, k): v for k, v in ps.values.items() if hasattr(S, k)}
+    try:
+        pl = averaging.phase_locked_model(FIELDS["quadratic"], reading)
+    except ValueError:
+        return float("nan"), float("nan")
+    if abs(float(pl.beta.subs(sub))) <= 1:
+        return float("nan"), float("nan")
+    psi0 = math.atan2(float(pl.psi0["sin"].subs(sub)), float(pl.psi0["cos"].subs(sub)))
+    return psi0, float(pl.rho0.subs(sub))
+
+
 def run(*, quick: bool = False, out: str | Path | None = None) -> dict:
     """Run the drive study and derive its findings.
 
@@ -136,10 +153,11 @@ def run(*, quick: bool = False, out: str | Path | None = None) -> dict:
     steady = np.array([study["wheel_demand"][f"{w:g}"]["steady_peak_wheel_speed"] for w in oms])
     slope = float(np.polyfit(oms, steady, 1)[0])
     ps = api.resolve_setup("esc", "quadratic", params="esc_experiment").params
-    k1, k2, a = ps["k1"], ps["k2"], ps["a"]
-    psi0 = -math.asin(1 / (k2 * a)) if k2 * a > 1 else float("nan")
+    # the phase-locked orbit of the corrected averaged model (sourceseek.averaging), at the
+    # experiment's parameters: relative heading psi0 and radius rho0 of the dither circle
+    psi0, rho0 = _locked_orbit(ps, reading)
     L_half = (dv.robot.d_W + dv.robot.d_L) / 2
-    predicted = (k1 * a * math.cos(psi0) + L_half) / dv.robot.r
+    predicted = (abs(rho0) + L_half) / dv.robot.r
     ts_ideal = [study["runs"][f"{w:g}"]["ideal"].get("T_s_first_entry", float("nan"))
                 for w in oms]
     ts_drive = [study["runs"][f"{w:g}"]["through_drive"]["T_s_first_entry"] for w in oms]
@@ -205,7 +223,7 @@ def run(*, quick: bool = False, out: str | Path | None = None) -> dict:
     findings["T_s_ideal_at_largest_converged"] = None if hi is None else \
         study["runs"][f"{hi:g}"]["ideal"].get("T_s_first_entry")
     findings["paper_case_converges"] = sens[1]["converges"]
-    findings["orbit_u_per_omega0"] = k1 * a * math.cos(psi0)
+    findings["orbit_u_per_omega0"] = abs(rho0)
     findings["paper_highest_omega0"] = max(SWEEPS["esc_experiment_omega0"].values)
     findings["paper_omega0_above_demand_limit"] = [
         w for w in SWEEPS["esc_experiment_omega0"].values
@@ -617,8 +635,9 @@ def report_section(ctx: SectionContext) -> Section:
         "constant speeds: the dither asks for speed, not for oscillation. The steady "
         "commanded wheel speed grows linearly in omega0: fitted slope ",
         n("findings.steady_slope", fnd["steady_wheel_speed_slope"], ".4g"),
-        " rad/s per rad/s; the orbit's prediction (k1 a cos psi0 + (d_W + d_L)/2)/r with sin "
-        "psi0 = -1/(k2 a) gives ", n("findings.steady_slope_predicted",
+        " rad/s per rad/s; the prediction (|rho0| + (d_W + d_L)/2)/r, with rho0 the radius "
+        "of the dither circle of the corrected phase-locked model (sourceseek.averaging) at "
+        "these parameters, gives ", n("findings.steady_slope_predicted",
                                      fnd["steady_wheel_speed_slope_predicted"], ".4g"),
         ". It reaches the clamp at omega0 = ", n("findings.omega0_at_limit",
                                                  fnd["omega0_where_steady_demand_reaches_limit"],
@@ -722,7 +741,7 @@ def report_section(ctx: SectionContext) -> Section:
          n("remark.smallest_failed", fnd["smallest_failed_omega0"], "g", "rad/s"),
          "; at the highest frequency the paper ran, ", n("remark.paper_top", top, "g", "rad/s"),
          ", it converges: ", str(top_conv),
-         ". The ideal loop's orbit there asks a forward speed u = k1 a omega0 cos psi0 = ",
+         ". The ideal loop's orbit there asks a forward speed u = omega0 |rho0| = ",
          n("remark.u_at_top", top * fnd["orbit_u_per_omega0"], ".3g", "m/s"),
          " against the clamp's ", n("remark.v_limit", study["limits"]["forward_speed_limit"],
                                     ".3g", "m/s"), "."],

@@ -107,12 +107,25 @@ _ALLOWED_PHRASES = [
 ]
 
 
-def test_no_number_in_the_prose_that_results_json_lacks(quick_report):
-    summary, out = quick_report
-    results = json.loads((out / "results.json").read_text())
-    leaves = []
-    _numeric_leaves(results, leaves)
-    text = (out / "report.md").read_text()
+# mathematics written in the prose (exponents, fractions, "= 0", "+90 degrees"), and the few
+# places where the text describes the paper's own wording rather than a result
+_MATH_AND_PAPER_WORDING = [
+    r"\^\d+", r"\b\d+/\d+\b", r"[-+]?\b\d+\s*(?=\^)", r"/\s*\d+\b", r"\(1/ ?",
+    r"(?<=[=<>]) ?\d\b(?!\.\d)", r"\(\d\)", r"\b[01]\s*(?=[<>]=?)", r"z~\d",
+    r"[-+]90 degrees", r"the \d+ term", r"'[^']*'",
+    r"ball of 20% of the initial distance", r"every other ESC simulation uses a = 0\.2",
+]
+
+
+def _stray_numbers(blocks, section_results) -> list:
+    """Numbers printed outside a Num that the section's own results do not hold."""
+    from sourceseek.document import NUM_MARKS, render_markdown
+
+    leaves: list = []
+    _numeric_leaves(section_results, leaves)
+    text = render_markdown(blocks, mark_numbers=True)
+    text = re.sub(re.escape(NUM_MARKS[0]) + ".*?" + re.escape(NUM_MARKS[1]), " ", text,
+                  flags=re.S)
     text = re.sub(r"\$\$.*?\$\$", " ", text, flags=re.S)
     text = re.sub(r"\$[^$]*\$", " ", text)
     text = re.sub(r"`[^`]*`", " ", text)
@@ -121,18 +134,42 @@ def test_no_number_in_the_prose_that_results_json_lacks(quick_report):
     for pat in _ALLOWED_PHRASES:
         text = re.sub(pat, " ", text)
     text = _IDENT.sub(" ", text)
+    for pat in _MATH_AND_PAPER_WORDING:
+        text = re.sub(pat, " ", text)
     bad = []
     for m in re.finditer(r"(?<![\w.])[-+]?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?(%?)", text):
         tok = m.group(0).rstrip("%")
         x = float(tok) / (100.0 if m.group(1) else 1.0)
         digits = len(tok.split(".")[1].split("e")[0]) if "." in tok else 0
-        tol = 0.5 * 10 ** (-digits) * (10 ** int(math.floor(math.log10(abs(float(tok)))))
-                                        if "e" in tok.lower() and x else 1) if x else 1e-12
+        tol = 0.5 * 10 ** (-digits)
+        if "e" in tok.lower() and x:
+            tol *= 10 ** math.floor(math.log10(abs(x)))
         if m.group(1):
             tol /= 100.0
         if not any(abs(v - x) <= max(tol, 1e-9 * abs(x)) + 1e-12 for v in leaves):
             bad.append((tok, text[max(0, m.start() - 50):m.end() + 30].replace("\n", " ")))
-    assert not bad, f"{len(bad)} numbers not in results.json, e.g. {bad[:8]}"
+    return bad
+
+
+def test_no_number_in_the_prose_that_its_section_did_not_compute(quick_report):
+    # every number outside a Num must be one the section's own results hold (a number
+    # borrowed from another section, or typed in, fails)
+    summary, out = quick_report
+    results = json.loads((out / "results.json").read_text())
+    assert set(summary.section_blocks) <= set(results)
+    bad = []
+    for sid, blocks in summary.section_blocks.items():
+        bad += [(sid, *b) for b in _stray_numbers(blocks, results[sid])]
+    assert not bad, f"{len(bad)} numbers not in their section's results, e.g. {bad[:8]}"
+
+
+def test_the_stray_number_check_can_fail():
+    from sourceseek.document import Num, Para
+
+    blocks = [Para(["the order is ", Num("s.order", 0.9991, ".3g"), " with k2 = 20 and 3.14159"])]
+    bad = _stray_numbers(blocks, {"order": 0.9991, "k2": 20.0})
+    assert [b[0] for b in bad] == ["3.14159"]
+    assert [b[0] for b in _stray_numbers(blocks, {"order": 0.9991})] == ["20", "3.14159"]
 
 
 def test_no_placeholder_text(quick_report):

@@ -334,6 +334,8 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
         else:
             corrected = codegen.compile_closed_loop(pl.loop())
             layer = codegen.compile_closed_loop(averaging.initial_layer_loop(pl))
+            kappa = float(pl.kappa.subs({getattr(S, k): v for k, v in base.items()
+                                         if hasattr(S, k)}))
     ep, ec, se, fails = [], [], [], []
     curves = {}
     for w in omegas:
@@ -359,7 +361,7 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
         else:
             ep.append(None)
         if pl is not None:
-            zc = _corrected_prediction(corrected, layer, ic, vals, t, w)
+            zc = _corrected_prediction(corrected, layer, ic, vals, t, w, kappa)
             ec.append(float(np.max(np.linalg.norm(zbar - zc, axis=1))))
             curve["corrected"] = zc
         else:
@@ -395,7 +397,7 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
     )
 
 
-def _corrected_prediction(corrected, layer, ic, vals, t, omega0) -> np.ndarray:
+def _corrected_prediction(corrected, layer, ic, vals, t, omega0, kappa) -> np.ndarray:
     """Composite prediction: the outer averaged solution plus the locking layer's correction.
 
     The layer runs in tau = omega0 t on a grid aligned with the sample times
@@ -405,8 +407,7 @@ def _corrected_prediction(corrected, layer, ic, vals, t, omega0) -> np.ndarray:
     dt = float(t[1] - t[0]) if len(t) > 1 else 2 * math.pi / omega0
     m = max(1, round(2 * math.pi / omega0 / dt))
     dtau = 2 * math.pi / m
-    p = layer.parameter_vector(vals)
-    kappa = _locking_rate(layer, p)
+    # the layer runs for 60 locking times (kappa: the model's locking rate, per unit of tau)
     n_layer = m * (int(math.ceil((60.0 / kappa) / (2 * math.pi))) + 2)
     lt = integrate(layer, ic, vals, n_layer * dtau, samples=n_layer + 1, rtol=1e-12, atol=1e-13)
     c_inf = lt.x[-1, 1:3]
@@ -420,12 +421,3 @@ def _corrected_prediction(corrected, layer, ic, vals, t, omega0) -> np.ndarray:
     outer = integrate(corrected, ic, dict(vals, zbar1_0=float(c_inf[0]), zbar2_0=float(c_inf[1])),
                       float(t[-1]), samples=len(t), rtol=1e-11, atol=1e-13)
     return outer.x[:, :2] + corr
-
-
-def _locking_rate(layer, p) -> float:
-    """Estimate the layer's locking rate from the parameters (k2 a cos psi0)."""
-    names = layer.parameter_names
-    k2 = p[names.index("k2")]
-    a = p[names.index("a")]
-    ka = abs(k2 * a)
-    return math.sqrt(max(ka * ka - 1.0, 1e-6))

@@ -175,7 +175,11 @@ def latex_escape(text: str) -> str:
     return "".join(out)
 
 
-def _md_inline(parts) -> str:
+#: Brackets :func:`render_markdown` puts around each Num with ``mark_numbers=True``.
+NUM_MARKS = ("\u27e6", "\u27e7")
+
+
+def _md_inline(parts, mark: bool = False) -> str:
     if isinstance(parts, (str, Math, Num, Code)):
         parts = [parts]
     out = []
@@ -183,7 +187,7 @@ def _md_inline(parts) -> str:
         if isinstance(p, Math):
             out.append(f"${p.tex}$")
         elif isinstance(p, Num):
-            out.append(p.text)
+            out.append(NUM_MARKS[0] + p.text + NUM_MARKS[1] if mark else p.text)
         elif isinstance(p, Code):
             out.append(f"`{p.text}`")
         else:
@@ -241,13 +245,16 @@ def iter_numbers(blocks: Sequence[object]):
                 yield from walk(list(item))
 
 
-def render_markdown(blocks: Sequence[object]) -> str:
+def render_markdown(blocks: Sequence[object], *, mark_numbers: bool = False) -> str:
     """Render blocks as Markdown (math in ``$...$`` and ``$$...$$``).
 
     Parameters
     ----------
     blocks : sequence
         Document blocks.
+    mark_numbers : bool
+        Bracket every :class:`Num` with :data:`NUM_MARKS`, so that a check can tell the
+        numbers that come from results from any number typed into the prose.
 
     Returns
     -------
@@ -258,7 +265,7 @@ def render_markdown(blocks: Sequence[object]) -> str:
         if isinstance(b, Heading):
             out.append("#" * (b.level + 1) + " " + b.text)
         elif isinstance(b, Para):
-            out.append(_md_inline(b.parts))
+            out.append(_md_inline(b.parts, mark_numbers))
         elif isinstance(b, Equation):
             tag = f" \\tag{{{b.label}}}" if b.label else ""
             out.append(f"$$\n{b.tex}{tag}\n$$")
@@ -268,13 +275,15 @@ def render_markdown(blocks: Sequence[object]) -> str:
             lines = ["| " + " | ".join(b.header) + " |",
                      "|" + "|".join(" --- " for _ in b.header) + "|"]
             for row in b.rows:
-                cells = [_md_inline(c).replace("|", "\\|").replace("\n", " ") for c in row]
+                cells = [_md_inline(c, mark_numbers).replace("|", "\\|").replace("\n", " ")
+                         for c in row]
                 lines.append("| " + " | ".join(cells) + " |")
             out.append("\n".join(lines))
         elif isinstance(b, Figure):
-            out.append(f"![{_md_inline(b.caption)}]({b.path}.png)\n\n*{_md_inline(b.caption)}*")
+            cap = _md_inline(b.caption, mark_numbers)
+            out.append(f"![{cap}]({b.path}.png)\n\n*{cap}*")
         elif isinstance(b, Bullets):
-            out.append("\n".join("- " + _md_inline(item) for item in b.items))
+            out.append("\n".join("- " + _md_inline(item, mark_numbers) for item in b.items))
         else:
             raise TypeError(f"unknown block {type(b).__name__}")
     return "\n\n".join(out) + "\n"

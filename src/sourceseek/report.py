@@ -144,6 +144,9 @@ class ReportSummary:
         Whether a PDF was compiled.
     numbers : list of (str, Num)
         Every number the report quotes: (section id, the Num block).
+    section_blocks : dict
+        ``{section id: its document blocks}``, in the report's order (render them with
+        :func:`sourceseek.document.render_markdown`).
     """
 
     out_dir: Path
@@ -152,6 +155,7 @@ class ReportSummary:
     elapsed_s: float
     pdf: bool = False
     numbers: list = field(default_factory=list)
+    section_blocks: dict = field(default_factory=dict)
 
 
 def to_latex_name(name: str) -> str:
@@ -534,7 +538,8 @@ def build_report(
         restore()
     numbers = [(s.id, n) for s in sections for n in iter_numbers(s.blocks)]
     return ReportSummary(out_dir, files, [(s.id, s.elapsed_s) for s in sections],
-                         time.perf_counter() - start, made_pdf, numbers)
+                         time.perf_counter() - start, made_pdf, numbers,
+                         {s.id: list(s.blocks) for s in sections})
 
 
 #: Sections that take longest in a full run: started first when sections run in parallel.
