@@ -108,6 +108,14 @@ def _crossval(T: float, quick: bool) -> dict:
     return out
 
 
+def _fm_is_identity() -> bool:
+    """Whether forward x inverse mecanum kinematics simplifies to the 3 x 3 identity."""
+    import sympy as sp
+
+    return sp.simplify(D.forward_kinematics() * D.inverse_kinematics() - sp.eye(3)) == \
+        sp.zeros(3, 3)
+
+
 def _locked_orbit(ps, reading: Reading) -> tuple[float, float]:
     """psi0 [rad] and rho0 [m] of the phase-locked model at `ps` (NaN when it does not lock)."""
     from sourceseek import averaging
@@ -568,7 +576,8 @@ def report_section(ctx: SectionContext) -> Section:
          "heading, at second order). " if cr["at_rest"]["mecanum"] == 3
          and cr["at_rest"]["unicycle"] < 3 else ""),
         "The realized-versus-commanded body twist through the four wheel loops is diagonal, "
-        "each axis the wheel loop itself (F M = I; tested)."]))
+        "each axis the wheel loop itself: F M = I (forward times inverse kinematics, "
+        "simplified by SymPy) ", "holds" if _fm_is_identity() else "DOES NOT HOLD", "."]))
     ev = lin["eigenvalues"]
     jordan = lin["jordan_block_at_zero"]
     b.append(Para([

@@ -260,10 +260,20 @@ def report_section(ctx):
               Num(f"{key}.sign_relation.map_half_width", MAP_HALF_WIDTH, "g", "m"),
               " of the fan and wrong (opposite) on ",
               Num(f"{key}.sign_relation.fail_fraction", res["sign_relation"]["fail_fraction"],
-                  ".1%"), ", the ring between the valley and the ridge (cyan line in the map)."]),
+                  ".1%"),
+              *([", the ring "] + sum(
+                  ([("" if j == 0 else " and "), Num(f"{key}.sign_relation.fail_ring[{j}][0]",
+                                                     lo, ".4g"), " m < d < ",
+                    Num(f"{key}.sign_relation.fail_ring[{j}][1]", hi, ".4g", "m")]
+                   for j, (lo, hi) in enumerate(res["sign_relation"]["fail_ring"])), [])
+                + [" where v grows with d (cyan line in the map)."]
+                if res["sign_relation"]["fail_ring"] else ["."])]),
         Figure("figures/fan_field_maps", caption=[
-            "Fitted fan field eq:fitted_poly (r_f = 0.45 m, fan at the origin, grey: d < "
-            "d_min = 0.5 m). Left: speed v and airflow direction; right: |grad J|, ridge (red) "
+            "Fitted fan field eq:fitted_poly (r_f = ", Num(f"{key}.analysis.r_f", an["r_f"], "g",
+                                                           "m"),
+            ", fan at the origin, grey: d < d_min = ",
+            Num(f"{key}.analysis.d_min", an["d_min"], "g", "m"),
+            "). Left: speed v and airflow direction; right: |grad J|, ridge (red) "
             "and valley (blue) circles, and the boundary where -w and grad J disagree (cyan). "
             "Made by analysis/fan_field.py."]),
         Figure("figures/fan_field_profile", caption=[

@@ -225,7 +225,8 @@ def run(*, quick: bool = False, out: str | Path = "lab_out", seed: int = 2026) -
     ax.plot(loop["rho_up"], loop["q"], color="tab:orange", label="increasing flow")
     ax.plot(loop["rho_down"], loop["q"], color="tab:purple", label="decreasing flow")
     ax.plot(loop["rho_avg"], loop["q"], color="tab:blue", label="average (calibration curve)")
-    ax.plot(loop["rho_linear"], loop["q"], "k--", lw=0.8, label="S = 23.80 dR/R0")
+    ax.plot(loop["rho_linear"], loop["q"], "k--", lw=0.8,
+            label=f"S = {SENSOR_CALIBRATION.gain:.2f} dR/R0")
     ax.set_xlabel("dR/R0")
     ax.set_ylabel("wind speed [m/s]")
     ax.legend(fontsize=7)
@@ -278,6 +279,13 @@ def run(*, quick: bool = False, out: str | Path = "lab_out", seed: int = 2026) -
     figs += _save(fig, out, "lab_trajectories")
     res["figures"] = figs
     return res
+
+
+def _change_word(j_intervals, s_intervals) -> str:
+    """'enlarges', 'shrinks' or 'moves': the reading's concave region against J's (by length)."""
+    lj = sum(hi - lo for lo, hi in j_intervals)
+    ls = sum(hi - lo for lo, hi in s_intervals)
+    return "enlarges" if ls > lj else "shrinks" if ls < lj else "moves"
 
 
 def report_section(ctx):
@@ -365,7 +373,8 @@ def report_section(ctx):
               " m): J = v is concave on", *ivals("J_concave", con["J_concave"]),
               ", the reading on", *ivals("S_concave", con["S_concave"]), "; they differ on ",
               N("findings.concavity.differ_m", con["differ_m"], ".3g", "m"), " of radius: ",
-              "the claim fails, the saturating response enlarges the concave region"
+              ("the claim fails, the saturating response " + _change_word(
+                  con["J_concave"], con["S_concave"]) + " the concave region")
               if con["differ_m"] > 0 else "the claim holds",
               ". J is " + ("" if con["J_concave_everywhere"] else "not ") +
               "concave on the whole range, so Proposition 1's concavity hypothesis "

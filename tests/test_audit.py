@@ -61,8 +61,9 @@ def test_verdict_over_readings():
 def test_statistics_helpers():
     rho, p = A._spearman([1, 1, 2, 2, 3, 3], [1.0, 1.5, 2.0, 2.5, math.inf, math.inf])
     assert rho > 0.9 and p < 0.05
-    assert A._spearman([1, 1, 1], [1.0, 2.0, 3.0]) == (math.nan, 1.0) or math.isnan(
-        A._spearman([1, 1, 1], [1.0, 2.0, 3.0])[0])
+    # a constant x carries no rank information: rho undefined, and no evidence (p = 1)
+    rho0, p0 = A._spearman([1, 1, 1], [1.0, 2.0, 3.0])
+    assert math.isnan(rho0) and p0 == 1.0
     assert A._strictly_increasing([1.0, 2.0, math.inf])
     assert not A._strictly_increasing([1.0, math.inf, math.inf])
     # below the metrics' resolution two values are not told apart

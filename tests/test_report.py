@@ -238,3 +238,15 @@ def test_latex_escape_sets_ascii_powers_as_superscripts(text, expected):
     from sourceseek.document import latex_escape
 
     assert latex_escape(text) == expected
+
+
+def test_settings_that_change_results_are_part_of_the_cache_key(monkeypatch, tmp_path):
+    from sourceseek import report as R
+
+    prov = next(p for p in R.discover_sections() if p.id == "prop1")
+    ctx = R.SectionContext(out_dir=tmp_path, figures_dir=tmp_path, quick=True)
+    monkeypatch.delenv("SOURCESEEK_SYMBOLIC_TIMEOUT", raising=False)
+    base = R._cache_entry(prov, ctx)
+    assert R._cache_entry(prov, ctx) == base
+    monkeypatch.setenv("SOURCESEEK_SYMBOLIC_TIMEOUT", "1")
+    assert R._cache_entry(prov, ctx) != base

@@ -653,6 +653,11 @@ def _timed_build(p: SectionProvider, ctx: SectionContext, fresh: bool) -> tuple[
     return sec, was_cached
 
 
+#: Environment settings that can change a section's results (a symbolic step that runs out of
+#: time is undecided; without a C compiler the integrator differs): part of the cache key.
+RESULT_SETTINGS = ("SOURCESEEK_SYMBOLIC_TIMEOUT", "SOURCESEEK_CC")
+
+
 def _cache_entry(p: SectionProvider, ctx: SectionContext) -> Path:
     """The cache folder of section `p` for this code, quick flag and library versions."""
     script = None
@@ -662,7 +667,8 @@ def _cache_entry(p: SectionProvider, ctx: SectionContext) -> Path:
 
         script = script_dir(kind) / name
     versions = software_versions()
-    key = hashlib.sha256(json.dumps([p.id, ctx.quick, _code_hash(script), versions],
+    settings = {k: os.environ.get(k) for k in RESULT_SETTINGS}
+    key = hashlib.sha256(json.dumps([p.id, ctx.quick, _code_hash(script), versions, settings],
                                     sort_keys=True).encode()).hexdigest()[:24]
     return cache_dir() / "report" / f"{p.id}-{key}"
 
