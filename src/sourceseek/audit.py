@@ -478,6 +478,10 @@ def _prop1(claim: Claim, ctx: AuditContext) -> ClaimResult:
     return _result(claim, outcomes, evidence, head)
 
 
+#: Sample of the state space on which V > 0 away from the source is checked (seeded).
+PROP1_V_POINTS, PROP1_V_SEED = 400, 20261212
+
+
 def _prop1_V(claim: Claim, ctx: AuditContext) -> ClaimResult:
     import sympy as sp
 
@@ -496,10 +500,24 @@ def _prop1_V(claim: Claim, ctx: AuditContext) -> ClaimResult:
         at_source = sp.simplify(V.subs({S.z1: zs1, S.z2: zs2, S.z1_star: zs1, S.z2_star: zs2,
                                         S.z3: sp.cos(th), S.z4: sp.sin(th)}))
         value = float(at_source)
-        # V positive definite about the equilibrium set {z = z*} x S^1 needs V = 0 there
-        ok = value == 0.0
+        # positive definite about the equilibrium set {z = z*} x S^1: V = 0 there and V > 0
+        # everywhere else (checked on seeded sample points of the state space)
+        import numpy as np
+
+        from .codegen import numpy_function
+
+        Vs = V.subs({S.z1_star: zs1, S.z2_star: zs2, S.z3: sp.cos(th), S.z4: sp.sin(th)})
+        if Vs.free_symbols - {S.z1, S.z2, th}:
+            raise ValueError(f"V has free parameters {sorted(map(str, Vs.free_symbols))}")
+        f = numpy_function(Vs, [S.z1, S.z2, th])
+        rng = np.random.default_rng(PROP1_V_SEED)
+        pts = rng.uniform([-5, -5, -np.pi], [5, 5, np.pi], size=(PROP1_V_POINTS, 3))
+        off = float(np.min(np.asarray(f(pts[:, 0], pts[:, 1], pts[:, 2]), dtype=float)))
+        ok = value == 0.0 and off > 0.0
         evidence.append(Evidence("V at the source on the circle z3^2 + z4^2 = 1 (quadratic J)",
                                  value, "", _label(r)))
+        evidence.append(Evidence(f"smallest V at {PROP1_V_POINTS} seeded points of "
+                                 "[-5, 5]^2 x S^1", off, "", _label(r)))
         outcomes.append((r, ok))
     return _result(claim, outcomes, evidence, evidence[:1])
 
