@@ -88,7 +88,11 @@ def test_registry_and_bad_ids():
 def test_prop1_V_is_computed_not_typed():
     res = A.run_claim("prop1_V_positive_definite")
     assert res.verdict == "refuted"
-    assert all(e.value == 0.5 for e in res.evidence)
+    at = [e.value for e in res.evidence if e.what.startswith("V at the source")]
+    off = [e.value for e in res.evidence if e.what.startswith("smallest V")]
+    assert at == [0.5, 0.5]  # both grad_perp readings: V = 1/2 at the source, not 0
+    # on z3^2 + z4^2 = 1, V = J* - J + 1/2 >= 1/2 for the quadratic map
+    assert len(off) == 2 and all(v >= 0.5 for v in off)
 
 
 def test_cubic_valley_fails_strict_concavity_with_the_hand_checked_number():
