@@ -262,9 +262,9 @@ def report_section(ctx):
               Num(f"{key}.sign_relation.fail_fraction", res["sign_relation"]["fail_fraction"],
                   ".1%"),
               *([", the ring "] + sum(
-                  ([("" if j == 0 else " and "), Num(f"{key}.sign_relation.fail_ring[{j}][0]",
+                  ([("" if j == 0 else " and "), Num(f"{key}.sign_relation.fail_ring.{j}.0",
                                                      lo, ".4g"), " m < d < ",
-                    Num(f"{key}.sign_relation.fail_ring[{j}][1]", hi, ".4g", "m")]
+                    Num(f"{key}.sign_relation.fail_ring.{j}.1", hi, ".4g", "m")]
                    for j, (lo, hi) in enumerate(res["sign_relation"]["fail_ring"])), [])
                 + [" where v grows with d (cyan line in the map)."]
                 if res["sign_relation"]["fail_ring"] else ["."])]),

@@ -479,7 +479,7 @@ def _prop1(claim: Claim, ctx: AuditContext) -> ClaimResult:
 
 
 #: Sample of the state space on which V > 0 away from the source is checked (seeded).
-PROP1_V_POINTS, PROP1_V_SEED = 400, 20261212
+PROP1_V_POINTS, PROP1_V_SEED, PROP1_V_BOX = 400, 20261212, 5.0
 
 
 def _prop1_V(claim: Claim, ctx: AuditContext) -> ClaimResult:
@@ -511,13 +511,15 @@ def _prop1_V(claim: Claim, ctx: AuditContext) -> ClaimResult:
             raise ValueError(f"V has free parameters {sorted(map(str, Vs.free_symbols))}")
         f = numpy_function(Vs, [S.z1, S.z2, th])
         rng = np.random.default_rng(PROP1_V_SEED)
-        pts = rng.uniform([-5, -5, -np.pi], [5, 5, np.pi], size=(PROP1_V_POINTS, 3))
+        b = PROP1_V_BOX
+        pts = rng.uniform([-b, -b, -np.pi], [b, b, np.pi], size=(PROP1_V_POINTS, 3))
         off = float(np.min(np.asarray(f(pts[:, 0], pts[:, 1], pts[:, 2]), dtype=float)))
         ok = value == 0.0 and off > 0.0
         evidence.append(Evidence("V at the source on the circle z3^2 + z4^2 = 1 (quadratic J)",
                                  value, "", _label(r)))
         evidence.append(Evidence(f"smallest V at {PROP1_V_POINTS} seeded points of "
-                                 "[-5, 5]^2 x S^1", off, "", _label(r)))
+                                 f"[-{b:g}, {b:g}]^2 x S^1 (seed {PROP1_V_SEED})", off, "",
+                                 _label(r)))
         outcomes.append((r, ok))
     return _result(claim, outcomes, evidence, evidence[:1])
 
@@ -956,12 +958,13 @@ def _sensor_extremum(claim: Claim, ctx: AuditContext) -> ClaimResult:
 
 def _fan_concave(claim: Claim, ctx: AuditContext) -> ClaimResult:
     from .claims import check_field
-    from .params import SENSOR_CALIBRATION
+    from .params import FAN_FIT, SENSOR_CALIBRATION
 
     fc = check_field("fan", method="interval", claims=["strictly_concave",
                                                         "unique_critical_point"])
     c = fc.checks["strictly_concave"]
-    ev = [Evidence("region certified (active area d >= 0.5 m)", str(fc.region.bounds), "m"),
+    ev = [Evidence(f"region certified (active area d >= {FAN_FIT.d_min:g} m)",
+                   str(fc.region.bounds), "m"),
           Evidence("certify strictly_concave (interval method)", c.status, "")]
     if c.witness:
         ev.append(Evidence(f"witness: {c.witness.get('quantity')} at (z1, z2) = "
@@ -969,8 +972,11 @@ def _fan_concave(claim: Claim, ctx: AuditContext) -> ClaimResult:
                            ""))
     u = fc.checks["unique_critical_point"]
     ev.append(Evidence("certify unique_critical_point", u.status, ""))
-    ev.append(Evidence("slope of the linear fit S = G dR/R0 (G > 0 keeps maxima and concavity)",
-                       SENSOR_CALIBRATION.gain, "m/s"))
+    ev.append(Evidence("slope G of the linear calibration S = G dR/R0", SENSOR_CALIBRATION.gain,
+                       "m/s"))
+    # a positive linear map of J keeps its maxima and its concavity; a negative one swaps them
+    ev.append(Evidence("G > 0 (the linear reading keeps maxima and concavity)",
+                       bool(SENSOR_CALIBRATION.gain > 0), ""))
     ok = c.status == "holds"
     return _result(claim, [({}, ok)], ev, ev[1:3])
 
