@@ -22,7 +22,7 @@ from sourceseek import reproduce as R
 from sourceseek import reproduce_plots as P
 
 #: What the figure shows (caption).
-WHAT = "ESC paths on J = -z1^2 - (z2 - z1^2)^2 from (-1, 2, -60 deg)"
+WHAT = "ESC paths on J = -z1^2 - (z2 - z1^2)^2"
 NAME = "esc_omega0_parabolic"
 
 

@@ -22,8 +22,8 @@ from sourceseek import reproduce as R
 from sourceseek import reproduce_plots as P
 
 #: What the figure shows (caption).
-WHAT = ("z1(t) and z2(t) of the ESC loop on J = -z1^2 - (z2 - z1^2)^2 from (-1, 2, -60 deg) "
-        "(range per time bin shaded)")
+WHAT = ("z1(t) and z2(t) (range per time bin shaded) of the ESC loop on "
+        "J = -z1^2 - (z2 - z1^2)^2")
 NAME = "esc_omega0_parabolic_time"
 
 

@@ -22,8 +22,7 @@ from sourceseek import reproduce as R
 from sourceseek import reproduce_plots as P
 
 #: What the figure shows (caption).
-WHAT = ("z1(t) and z2(t) of the ESC loop on the quadratic map from (-7, 6, 90 deg) "
-        "(range per time bin shaded)")
+WHAT = "z1(t) and z2(t) (range per time bin shaded) of the ESC loop on the quadratic map"
 NAME = "esc_omega0_quadratic_time"
 
 

@@ -205,3 +205,48 @@ def test_cli_reproduce_bad_input_writes_nothing(tmp_path, capsys):
     f = tmp_path / "file"
     f.write_text("x")
     assert main(["reproduce", "--figure", "grad_cubic", "--out", str(f / "sub")]) == 2
+
+
+def test_runs_are_shared_between_processes_through_the_memo_folder(tmp_path, monkeypatch):
+    # what one worker process of the report integrated, another reads instead (here: the
+    # in-process memo is cleared to stand for a second process)
+    import subprocess
+    import sys
+
+    monkeypatch.setenv(R.SHARED_MEMO_ENV, str(tmp_path))
+    ps = R.parameter_set("grad_quadratic_a")
+    ics = [(-7.0, 6.0, 90.0), (6.0, 8.0, 30.0)]
+    R.clear_memo()
+    first = R.run_many("gradient", "quadratic", ps, ics, Reading(), 5.0)
+    assert len(list(tmp_path.glob("*.pkl"))) == 2
+    R.clear_memo()
+    import sourceseek.sweep as sweep_mod
+
+    def no_integration(*a, **k):
+        raise AssertionError("integrated again")
+
+    monkeypatch.setattr(sweep_mod, "sweep", no_integration)
+    again = R.run_many("gradient", "quadratic", ps, ics, Reading(), 5.0)
+    assert [r.ts("first_entry") for r in again] == [r.ts("first_entry") for r in first]
+    assert [r.d_final for r in again] == [r.d_final for r in first]
+    assert type(again[0].params) is type(first[0].params)
+    # and a separate process reads the same runs without integrating
+    code = ("import sourceseek.sweep as s, sourceseek.simulate as m\n"
+            "s.sweep = m.integrate = None\n"
+            "from sourceseek import reproduce as R\nfrom sourceseek.readings import Reading\n"
+            "r = R.run_many('gradient', 'quadratic', R.parameter_set('grad_quadratic_a'), "
+            f"{ics!r}, Reading(), 5.0)\nprint(repr([x.d_final for x in r]))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == repr([r.d_final for r in first])
+    R.clear_memo()
+
+
+def test_without_the_memo_folder_nothing_is_written(tmp_path, monkeypatch):
+    monkeypatch.delenv(R.SHARED_MEMO_ENV, raising=False)
+    monkeypatch.chdir(tmp_path)
+    R.clear_memo()
+    R.run_many("gradient", "quadratic", R.parameter_set("grad_quadratic_a"),
+               [(-7.0, 6.0, 90.0), (1.0, 1.0, 0.0)], Reading(), 2.0)
+    assert not list(tmp_path.iterdir())
+    R.clear_memo()

@@ -495,6 +495,13 @@ def build_report(
     except OSError as exc:
         raise SourceseekError(f"cannot write the report folder {out_dir}: {exc.strerror}") from None
     restore = _sigterm_as_interrupt()
+    # the sections' worker processes share their simulation runs through this folder
+    # (sourceseek.reproduce.SHARED_MEMO_ENV); it lives as long as this build
+    from .reproduce import SHARED_MEMO_ENV
+
+    memo_prev = os.environ.get(SHARED_MEMO_ENV)
+    memo_dir = tempfile.mkdtemp(prefix="sourceseek-runs-")
+    os.environ[SHARED_MEMO_ENV] = memo_dir
     try:
         ctx = SectionContext(quick=quick, out_dir=tmp, figures_dir=tmp / "figures")
         ctx.figures_dir.mkdir()
@@ -536,6 +543,11 @@ def build_report(
         raise
     finally:
         restore()
+        shutil.rmtree(memo_dir, ignore_errors=True)
+        if memo_prev is None:
+            os.environ.pop(SHARED_MEMO_ENV, None)
+        else:
+            os.environ[SHARED_MEMO_ENV] = memo_prev
     numbers = [(s.id, n) for s in sections for n in iter_numbers(s.blocks)]
     return ReportSummary(out_dir, files, [(s.id, s.elapsed_s) for s in sections],
                          time.perf_counter() - start, made_pdf, numbers,

@@ -36,11 +36,16 @@ References
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import itertools
 import math
+import os
+import pickle
+import tempfile
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from types import MappingProxyType
 
@@ -405,11 +410,58 @@ def _thin(t: np.ndarray, z1: np.ndarray, z2: np.ndarray, keep: int) -> dict[str,
 
 _MEMO: dict[tuple, RunRecord] = {}
 _MEMO_MAX = 20000
+#: A folder named by this variable extends the memo of runs across processes: the report's
+#: sections run in worker processes, and a run one of them made (a figure's) is then read, not
+#: integrated again, by the others (the audit's). Set for the duration of a report only.
+SHARED_MEMO_ENV = "SOURCESEEK_RUN_MEMO"
 
 
 def clear_memo() -> None:
     """Forget the memoized runs (tests use it to time or to recompute)."""
     _MEMO.clear()
+
+
+def _record_to_plain(rec: RunRecord) -> dict:
+    """The record's fields, its read-only mappings as dicts (a mappingproxy does not pickle)."""
+    return {f.name: (("mapping", dict(v)) if isinstance(v, MappingProxyType) else ("value", v))
+            for f in fields(rec) for v in (getattr(rec, f.name),)}
+
+
+def _record_from_plain(d: dict) -> RunRecord:
+    return RunRecord(**{k: MappingProxyType(v) if kind == "mapping" else v
+                        for k, (kind, v) in d.items()})
+
+
+def _shared_dir() -> Path | None:
+    d = os.environ.get(SHARED_MEMO_ENV)
+    return Path(d) if d and os.path.isdir(d) else None
+
+
+def _shared_path(d: Path, key) -> Path:
+    return d / (hashlib.sha256(repr(key).encode()).hexdigest()[:32] + ".pkl")
+
+
+@contextlib.contextmanager
+def _shared_lock(keys):
+    """Hold a lock named by `keys` in the shared memo folder (no-op without one).
+
+    A process integrating a batch holds its lock; another process that asks for the same
+    batch waits and then reads the runs instead of integrating them again. A process holds
+    at most one such lock at a time, so no two can wait for each other.
+    """
+    d = _shared_dir()
+    if d is None:
+        yield
+        return
+    import fcntl
+
+    path = d / (hashlib.sha256(repr(list(keys)).encode()).hexdigest()[:32] + ".lock")
+    with open(path, "a+b") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 _SETUPS: dict[tuple, object] = {}
@@ -491,6 +543,14 @@ def _key(law, field_name, params, ic3, rd, source, rtol, atol, T) -> tuple:
 
 def _memo_get(key: tuple, keep: int) -> RunRecord | None:
     hit = _MEMO.get(key)
+    if hit is None and (d := _shared_dir()) is not None:
+        try:
+            with open(_shared_path(d, key), "rb") as fh:
+                hit = _record_from_plain(pickle.load(fh))
+        except (OSError, pickle.UnpicklingError, EOFError, AttributeError, TypeError):
+            hit = None
+        if hit is not None:
+            _MEMO[key] = hit
     if hit is not None and (keep == 0 or not hit.ok or hit.trace is not None):
         return hit
     return None
@@ -500,6 +560,16 @@ def _memo_put(key: tuple, rec: RunRecord) -> None:
     if len(_MEMO) >= _MEMO_MAX:
         _MEMO.clear()
     _MEMO[key] = rec
+    d = _shared_dir()
+    if d is not None:  # write atomically: readers see the whole record or none
+        path = _shared_path(d, key)
+        try:
+            fd, tmp = tempfile.mkstemp(dir=d, suffix=".part")
+            with os.fdopen(fd, "wb") as fh:
+                pickle.dump(_record_to_plain(rec), fh, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(tmp, path)
+        except OSError:
+            pass  # a run that cannot be shared is only integrated again elsewhere
 
 
 def study_method() -> str:
@@ -524,12 +594,21 @@ def _failed(law, field_name, values, rd, ic3, T, d0, exc, n, wall) -> RunRecord:
 
 
 def _run_once(law, field_name, params, ic3, rd, keep, source, rtol, atol, T) -> RunRecord:
-    from .simulate import integrate
-
     key = _key(law, field_name, params, ic3, rd, source, rtol, atol, T)
     hit = _memo_get(key, keep)
     if hit is not None:
         return hit
+    with _shared_lock([key]):
+        hit = _memo_get(key, keep)  # made by another process while this one waited
+        if hit is not None:
+            return hit
+        return _integrate_once(key, law, field_name, params, ic3, rd, keep, source, rtol,
+                               atol, T)
+
+
+def _integrate_once(key, law, field_name, params, ic3, rd, keep, source, rtol, atol, T):
+    from .simulate import integrate
+
     setup = _setup(law, field_name, rd)
     values = dict(params.values)
     d0 = float(math.hypot(ic3[0] - source[0], ic3[1] - source[1]))
@@ -631,6 +710,19 @@ def run_many(
     T = float(T)
     keys = [_key(law, field_name, params, ic, rd, source, rtol, atol, T) for ic in ic3s]
     todo = [i for i, k in enumerate(keys) if _memo_get(k, keep) is None]
+    if len(todo) > 1:
+        with _shared_lock([keys[i] for i in todo]):
+            # another process may have made them while this one waited
+            todo = [i for i in todo if _memo_get(keys[i], keep) is None]
+            _integrate_batch(simulate, todo, keys, law, field_name, params, ic3s, rd, T,
+                             keep, source, rtol, atol)
+    return [simulate_run(law, field_name, params, ic, rd, T, keep=keep, source=source,
+                         rtol=rtol, atol=atol, **kwargs) for ic in ic3s]
+
+
+def _integrate_batch(simulate, todo, keys, law, field_name, params, ic3s, rd, T, keep, source,
+                     rtol, atol) -> None:
+    """Integrate the runs `todo` (indices into `ic3s`) as compiled batches and memoize them."""
     method = study_method()
     if len(todo) > 1 and hasattr(simulate, "integrate_batch") and method == "dop853":
         setup = _setup(law, field_name, rd)
@@ -656,8 +748,6 @@ def run_many(
                     rec = _reduce(b.t, b.x[j, :, iz1], b.x[j, :, iz2], law, setup.field.name,
                                   values, rd, ic, T, d0, source, keep, n, wall)
                 _memo_put(keys[i], rec)
-    return [simulate_run(law, field_name, params, ic, rd, T, keep=keep, source=source,
-                         rtol=rtol, atol=atol, **kwargs) for ic in ic3s]
 
 
 def ts_array(records: Sequence[RunRecord], definition: str = "first_entry") -> np.ndarray:
