@@ -66,13 +66,6 @@ def run(*, quick: bool = False) -> dict:
     return out
 
 
-def _joined(parts, sep=", "):
-    out = []
-    for i, p in enumerate(parts):
-        out += ([sep] if i else []) + [p]
-    return out
-
-
 def _trajectory_figure(res, figures_dir, name):
     import matplotlib.pyplot as plt
 
@@ -98,7 +91,7 @@ def _trajectory_figure(res, figures_dir, name):
 
 def report_section(ctx):
     """The report section: table, figures, fitted orders, verdicts."""
-    from sourceseek.document import Code, Figure, Heading, Num, Para, Table
+    from sourceseek.document import Code, Figure, Heading, Num, Para, Table, joined
     from sourceseek.report import Section
 
     res = run(quick=ctx.quick)
@@ -165,8 +158,8 @@ def report_section(ctx):
                          if r.order_paper_tail is not None else "n/a"])
         blocks += [Heading("Domain of validity: k2 a", 2),
                    Para(["The corrected model needs phase locking, k2 a > 1. Orders over omega0 "
-                         "in {", *_joined([Num(f"{base}.omega0[{i}]", w, "g")
-                                           for i, w in enumerate(r.omega0)]),
+                         "in {", *joined([Num(f"{base}.omega0[{i}]", w, "g")
+                                          for i, w in enumerate(r.omega0)]),
                          "} rad/s, T = ",
                          Num(f"{base}.T", r.T, "g", "s"), ", washout ",
                          r.reading["washout_init"], ", k2 = ",

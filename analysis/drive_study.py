@@ -119,18 +119,14 @@ def _fm_is_identity() -> bool:
 def _locked_orbit(ps, reading: Reading) -> tuple[float, float]:
     """psi0 [rad] and rho0 [m] of the phase-locked model at `ps` (NaN when it does not lock)."""
     from sourceseek import averaging
-    from sourceseek import symbols as S
     from sourceseek.fields import FIELDS
 
-    sub = {getattr(S, k): v for k, v in ps.values.items() if hasattr(S, k)}
     try:
-        pl = averaging.phase_locked_model(FIELDS["quadratic"], reading)
-    except ValueError:
-        return float("nan"), float("nan")
-    if abs(float(pl.beta.subs(sub))) <= 1:
-        return float("nan"), float("nan")
-    psi0 = math.atan2(float(pl.psi0["sin"].subs(sub)), float(pl.psi0["cos"].subs(sub)))
-    return psi0, float(pl.rho0.subs(sub))
+        orbit = averaging.phase_locked_model(FIELDS["quadratic"], reading).locked_orbit(
+            ps.values)
+    except ValueError:  # the reading has no phase-locked model
+        orbit = {"locks": False}
+    return (orbit["psi0"], orbit["rho0"]) if orbit["locks"] else (float("nan"), float("nan"))
 
 
 def run(*, quick: bool = False, out: str | Path | None = None) -> dict:

@@ -179,7 +179,7 @@ def report_section(ctx):
     """The fan field section of the report."""
     import sympy as sp
 
-    from sourceseek.document import Bullets, Code, Equation, Figure, Num, Para, Table
+    from sourceseek.document import Bullets, Code, Equation, Figure, Num, Para, Table, joined
     from sourceseek.fan import v_of_R
     from sourceseek.report import Section
 
@@ -248,8 +248,8 @@ def report_section(ctx):
               ", never at the fan; one released inside the valley d = ",
               Num(f"{key}.valley_d", sec.results["valley_d"], ".4f", "m"),
               " leaves the active area towards the fan. Predicted and simulated (",
-              *[x for i, (k, v) in enumerate(res["params"].items()) for x in
-                ((", " if i else ""), f"{k} = ", Num(f"{key}.params.{k}", v, "g"))],
+              *joined([[f"{k} = ", Num(f"{key}.params.{k}", v, "g")]
+                       for k, v in res["params"].items()]),
               ", Sec. VI.B; CVODES) outcomes ",
               "agree" if res["agree"] else "DISAGREE", ":"]),
         Table(["release d0", "predicted", "simulated (eq:closed_loop)"], rel_rows),
@@ -261,11 +261,10 @@ def report_section(ctx):
               " of the fan and wrong (opposite) on ",
               Num(f"{key}.sign_relation.fail_fraction", res["sign_relation"]["fail_fraction"],
                   ".1%"),
-              *([", the ring "] + sum(
-                  ([("" if j == 0 else " and "), Num(f"{key}.sign_relation.fail_ring.{j}.0",
-                                                     lo, ".4g"), " m < d < ",
+              *([", the ring "] + joined(
+                  [[Num(f"{key}.sign_relation.fail_ring.{j}.0", lo, ".4g"), " m < d < ",
                     Num(f"{key}.sign_relation.fail_ring.{j}.1", hi, ".4g", "m")]
-                   for j, (lo, hi) in enumerate(res["sign_relation"]["fail_ring"])), [])
+                   for j, (lo, hi) in enumerate(res["sign_relation"]["fail_ring"])], " and ")
                 + [" where v grows with d (cyan line in the map)."]
                 if res["sign_relation"]["fail_ring"] else ["."])]),
         Figure("figures/fan_field_maps", caption=[

@@ -42,6 +42,7 @@ from sourceseek.proof import (
     Proof,
     check_identity,
     definition,
+    failing_steps_phrase,
     hypothesis,
     implication,
     proof_main,
@@ -204,10 +205,8 @@ def build_proof(reading: Reading | None = None, loop: ClosedLoop | None = None) 
     failed = [s.id for s in proof.steps if s.status == "failed"]
     proof.conclusion = (
         ("Every identity of the proof holds for every twice-differentiable J under this reading. "
-         if not failed else "Under this reading " + ("the steps " if len(failed) > 1 else
-                                                       "the step ")
-         + ", ".join(failed) + (" fail" if len(failed) > 1 else " fails")
-         + ", so the proof does not go through as written. ")
+         if not failed else f"Under this reading the {failing_steps_phrase(failed)}, so the "
+         "proof does not go through as written. ")
         + "Convergence rests on the two field hypotheses the proof takes, not on the identities: "
         "bounded trajectories (radial unboundedness) and grad J = 0 only at the maximizer "
         "(strict concavity gives the latter but is not needed for it)."

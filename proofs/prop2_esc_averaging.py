@@ -35,6 +35,7 @@ from sourceseek.proof import (
     Proof,
     check_identity,
     definition,
+    failing_steps_phrase,
     holds,
     implication,
     proof_main,
@@ -247,9 +248,7 @@ def _conclusion(proof: Proof) -> str:
     assumptions = [i for i in ("slow_variables", "slow_heading_measured") if not ok(i)]
     if assumptions:
         parts.append("The averaging step that produces the averaged system is not justified "
-                     "under this reading (" + ("steps " if len(assumptions) > 1 else "step ")
-                     + ", ".join(assumptions) + (" fail" if len(assumptions) > 1 else " fails")
-                     + "), so the "
+                     f"under this reading ({failing_steps_phrase(assumptions)}), so the "
                      "printed system need not be the closed loop's average; how far it is "
                      "from it is measured by sourceseek averaging.")
     else:

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import math
 from dataclasses import dataclass, field
 
 import sympy as sp
@@ -541,6 +542,31 @@ class PhaseLockedModel:
     U0: sp.Expr
     W0: sp.Expr
     validity: tuple[str, ...] = field(default_factory=tuple)
+
+    def locked_orbit(self, values) -> dict[str, float]:
+        """The locked orbit at numeric parameter values (whether the heading locks at all).
+
+        Parameters
+        ----------
+        values : mapping of str to float
+            Parameter values by name (``k1``, ``k2``, ``a``, ...; others are ignored).
+
+        Returns
+        -------
+        dict
+            ``beta`` and ``locks`` (``|beta| > 1``, i.e. k2 a > 1); where it locks also
+            ``psi0`` [rad], ``rho0`` [m] (signed radius of the dither circle) and ``kappa``
+            (locking rate per unit of tau).
+        """
+        sub = {S.parameter_symbol(k): float(v) for k, v in values.items()
+               if k in S.PARAMETER_NAMES}
+        beta = float(self.beta.subs(sub))
+        if abs(beta) <= 1:
+            return {"beta": beta, "locks": False}
+        return {"beta": beta, "locks": True,
+                "psi0": math.atan2(float(self.psi0["sin"].subs(sub)),
+                                   float(self.psi0["cos"].subs(sub))),
+                "rho0": float(self.rho0.subs(sub)), "kappa": float(self.kappa.subs(sub))}
 
     def loop(self) -> ClosedLoop:
         """The averaged model as a :class:`~sourceseek.model.ClosedLoop` (autonomous).

@@ -326,16 +326,15 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
     except ValueError as exc:
         notes.append(f"corrected model not applicable: {exc}")
     if pl is not None:
-        beta = float(pl.beta.subs({S.k2: base["k2"], S.a: base["a"]}))
-        if abs(beta) <= 1:
-            notes.append(f"corrected model not applicable: |beta| = {abs(beta):.3g} <= 1 "
+        orbit = pl.locked_orbit(base)
+        if not orbit["locks"]:
+            notes.append(f"corrected model not applicable: |beta| = {abs(orbit['beta']):.3g} <= 1 "
                          "(k2 a <= 1: the heading does not phase-lock to the dither)")
             pl = None
         else:
             corrected = codegen.compile_closed_loop(pl.loop())
             layer = codegen.compile_closed_loop(averaging.initial_layer_loop(pl))
-            kappa = float(pl.kappa.subs({getattr(S, k): v for k, v in base.items()
-                                         if hasattr(S, k)}))
+            kappa = orbit["kappa"]
     ep, ec, se, fails = [], [], [], []
     curves = {}
     for w in omegas:

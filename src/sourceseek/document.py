@@ -21,6 +21,7 @@ __all__ = [
     "Heading",
     "Math",
     "iter_numbers",
+    "joined",
     "Num",
     "Para",
     "Table",
@@ -209,6 +210,30 @@ def _tex_inline(parts) -> str:
         else:
             out.append(latex_escape(p))
     return "".join(out)
+
+
+def joined(groups, sep: str = ", ", last: str | None = None) -> list:
+    """Inline parts of `groups` with `sep` between them (`last` before the final one).
+
+    Parameters
+    ----------
+    groups : iterable
+        Each an inline part (str, :class:`Num`, ...) or a list of them.
+    sep, last : str
+        Separator; separator before the last group (default `sep`).
+
+    Returns
+    -------
+    list
+        The parts, flat.
+    """
+    groups = [g if isinstance(g, list) else [g] for g in groups]
+    out: list = []
+    for i, g in enumerate(groups):
+        if i:
+            out.append(last if (last is not None and i == len(groups) - 1) else sep)
+        out += g
+    return out
 
 
 def iter_numbers(blocks: Sequence[object]):

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import random
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import sympy as sp
@@ -314,6 +314,13 @@ def holds(lhs, rhs) -> bool:
     bool
     """
     return _is_zero(_residual(lhs, rhs, _simplify))
+
+
+def failing_steps_phrase(ids: Sequence[str]) -> str:
+    """``"step a fails"`` or ``"steps a, b fail"``: for conclusions worded from the steps."""
+    ids = list(ids)
+    return ("steps " if len(ids) > 1 else "step ") + ", ".join(ids) + (
+        " fail" if len(ids) > 1 else " fails")
 
 
 def _witness(residual, seed: int = 0, tries: int = 20) -> dict | None:

@@ -437,8 +437,9 @@ def _shared_dir() -> Path | None:
     return Path(d) if d and os.path.isdir(d) else None
 
 
-def _shared_path(d: Path, key) -> Path:
-    return d / (hashlib.sha256(repr(key).encode()).hexdigest()[:32] + ".pkl")
+def _shared_name(obj) -> str:
+    """A file name for a memo key (or a list of keys): a hash of its repr."""
+    return hashlib.sha256(repr(obj).encode()).hexdigest()[:32]
 
 
 @contextlib.contextmanager
@@ -455,7 +456,7 @@ def _shared_lock(keys):
         return
     import fcntl
 
-    path = d / (hashlib.sha256(repr(list(keys)).encode()).hexdigest()[:32] + ".lock")
+    path = d / (_shared_name(list(keys)) + ".lock")
     with open(path, "a+b") as fh:
         fcntl.flock(fh, fcntl.LOCK_EX)
         try:
@@ -545,7 +546,7 @@ def _memo_get(key: tuple, keep: int) -> RunRecord | None:
     hit = _MEMO.get(key)
     if hit is None and (d := _shared_dir()) is not None:
         try:
-            with open(_shared_path(d, key), "rb") as fh:
+            with open(d / (_shared_name(key) + ".pkl"), "rb") as fh:
                 hit = _record_from_plain(pickle.load(fh))
         except (OSError, pickle.UnpicklingError, EOFError, AttributeError, TypeError):
             hit = None
@@ -562,14 +563,16 @@ def _memo_put(key: tuple, rec: RunRecord) -> None:
     _MEMO[key] = rec
     d = _shared_dir()
     if d is not None:  # write atomically: readers see the whole record or none
-        path = _shared_path(d, key)
+        tmp = None
         try:
             fd, tmp = tempfile.mkstemp(dir=d, suffix=".part")
             with os.fdopen(fd, "wb") as fh:
                 pickle.dump(_record_to_plain(rec), fh, protocol=pickle.HIGHEST_PROTOCOL)
-            os.replace(tmp, path)
-        except OSError:
-            pass  # a run that cannot be shared is only integrated again elsewhere
+            os.replace(tmp, d / (_shared_name(key) + ".pkl"))
+        except (OSError, pickle.PicklingError, TypeError):
+            # a run that cannot be shared is only integrated again elsewhere
+            if tmp is not None and os.path.exists(tmp):
+                os.unlink(tmp)
 
 
 def study_method() -> str:
@@ -703,8 +706,6 @@ def run_many(
         One per initial condition, in order; each memoized as
         :func:`simulate_run` does, so the two share their runs.
     """
-    from . import simulate
-
     rd = reading.resolved(law)
     ic3s = [tuple(float(v) for v in ic) for ic in ics]
     T = float(T)
@@ -714,15 +715,17 @@ def run_many(
         with _shared_lock([keys[i] for i in todo]):
             # another process may have made them while this one waited
             todo = [i for i in todo if _memo_get(keys[i], keep) is None]
-            _integrate_batch(simulate, todo, keys, law, field_name, params, ic3s, rd, T,
-                             keep, source, rtol, atol)
+            _integrate_batch(todo, keys, law, field_name, params, ic3s, rd, T, keep, source,
+                             rtol, atol)
     return [simulate_run(law, field_name, params, ic, rd, T, keep=keep, source=source,
                          rtol=rtol, atol=atol, **kwargs) for ic in ic3s]
 
 
-def _integrate_batch(simulate, todo, keys, law, field_name, params, ic3s, rd, T, keep, source,
-                     rtol, atol) -> None:
+def _integrate_batch(todo, keys, law, field_name, params, ic3s, rd, T, keep, source, rtol,
+                     atol) -> None:
     """Integrate the runs `todo` (indices into `ic3s`) as compiled batches and memoize them."""
+    from . import simulate
+
     method = study_method()
     if len(todo) > 1 and hasattr(simulate, "integrate_batch") and method == "dop853":
         setup = _setup(law, field_name, rd)
