@@ -42,6 +42,7 @@ from sourceseek.fan import (  # noqa: E402
     simulate_releases,
 )
 from sourceseek.params import FAN_FIT, get_parameter_set  # noqa: E402
+from sourceseek.plots import save_files  # noqa: E402
 
 REPORT_SECTION = {"id": "fan_field", "title": "The lab's fan field (eq:fitted_poly)",
                   "order": 50}
@@ -49,17 +50,6 @@ REPORT_SECTION = {"id": "fan_field", "title": "The lab's fan field (eq:fitted_po
 RELEASES = (0.55, 0.6, 0.7, 0.8, 1.0, 2.0, 3.0, 5.0)
 RELEASES_QUICK = (0.6, 0.8, 2.0)
 MAP_HALF_WIDTH = 3.0  # [m], the maps' extent about the fan
-
-
-def _save(fig, out: Path, name: str) -> list[str]:
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for ext in ("png", "pdf"):
-        p = out / f"{name}.{ext}"
-        fig.savefig(p, dpi=140)
-        paths.append(str(p))
-    plt.close(fig)
-    return paths
 
 
 def run(*, quick: bool = False, out: str | Path = "fan_field_out") -> dict:
@@ -138,7 +128,7 @@ def run(*, quick: bool = False, out: str | Path = "fan_field_out") -> dict:
     axes[0].set_title("speed v and airflow w (arrows)", fontsize=9)
     axes[1].set_title("|grad J|; red: ridge, blue: valley", fontsize=9)
     fig.tight_layout()
-    figs = _save(fig, out, "fan_field_maps")
+    figs = save_files(fig, out, "fan_field_maps")
     # profiles
     R = np.linspace(0.0, 1.2, 601)
     d = np.linspace(fit.d_min, 12.0, 2001)
@@ -158,7 +148,7 @@ def run(*, quick: bool = False, out: str | Path = "fan_field_out") -> dict:
     axes[1].set_xlabel("d [m]")
     axes[1].set_ylabel("v [m/s]")
     fig.tight_layout()
-    figs += _save(fig, out, "fan_field_profile")
+    figs += save_files(fig, out, "fan_field_profile")
     ring = [i for i in an.intervals if not i.upwind_is_gradient and math.isfinite(i.d_hi)
             and i.trend == "increasing"]
     return {

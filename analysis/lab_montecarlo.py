@@ -53,6 +53,7 @@ from sourceseek.lab import (  # noqa: E402
     simulate_lab,
 )
 from sourceseek.params import FAN_FIT, SENSOR_CALIBRATION, get_parameter_set  # noqa: E402
+from sourceseek.plots import save_files  # noqa: E402
 from sourceseek.readings import Reading  # noqa: E402
 from sourceseek.sensors import GradientEstimator, SensorArray, SensorConfig  # noqa: E402
 
@@ -66,17 +67,6 @@ LIMITS = {"u_max": 0.5, "omega_max": 2.0}
 #: Numbers quoted from the paper, for comparison (not results).
 PAPER = {"sensitivity_kohm": 5.0, "calibration_gain": SENSOR_CALIBRATION.gain,
          "R0": SENSOR_CALIBRATION.R0}
-
-
-def _save(fig, out: Path, name: str) -> list[str]:
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for ext in ("png", "pdf"):
-        p = out / f"{name}.{ext}"
-        fig.savefig(p, dpi=140)
-        paths.append(str(p))
-    plt.close(fig)
-    return paths
 
 
 def _stats(runs: dict, T: float) -> dict:
@@ -231,7 +221,7 @@ def run(*, quick: bool = False, out: str | Path = "lab_out", seed: int = 2026) -
     ax.set_ylabel("wind speed [m/s]")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    figs = _save(fig, out, "lab_calibration")
+    figs = save_files(fig, out, "lab_calibration")
     # gradient law: the readings of the estimate, ideal and realistic chains
     no_lim: dict = {}
     variants = ([("realistic", "against", "abs", no_lim), ("ideal", "against", "abs", no_lim),
@@ -274,9 +264,9 @@ def run(*, quick: bool = False, out: str | Path = "lab_out", seed: int = 2026) -
     res["esc_runs"] = [{"omega0": r["omega0"], "Ts": r["Ts"],
                         "final_distance": r["final_distance"]} for r in main_mc.runs.values()]
     fig = figure_boxplots(main_mc)
-    figs += _save(fig, out, "lab_boxplot")
+    figs += save_files(fig, out, "lab_boxplot")
     fig = figure_trajectories(main_mc, max_runs=4)
-    figs += _save(fig, out, "lab_trajectories")
+    figs += save_files(fig, out, "lab_trajectories")
     res["figures"] = figs
     return res
 

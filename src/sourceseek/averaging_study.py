@@ -147,14 +147,27 @@ def fit_order(omega0: Sequence[float], errors: Sequence[float | None]) -> float 
     float or None
         p, or None with fewer than 3 usable points.
     """
+    fit = fit_order_line(omega0, errors)
+    return None if fit is None else fit[0]
+
+
+def fit_order_line(omega0: Sequence[float],
+                   errors: Sequence[float | None]) -> tuple[float, float] | None:
+    """The least-squares fit of :func:`fit_order`: ``(p, log C)`` with e ~ C omega0^(-p).
+
+    Returns
+    -------
+    tuple of float or None
+        ``(p, log C)``, or None with fewer than 3 usable points.
+    """
     pts = [(w, e) for w, e in zip(omega0, errors, strict=True)
            if e is not None and math.isfinite(e) and e > 0]
     if len(pts) < 3:
         return None
     x = np.log([p[0] for p in pts])
     y = np.log([p[1] for p in pts])
-    slope = np.polyfit(x, y, 1)[0]
-    return float(-slope)
+    slope, intercept = np.polyfit(x, y, 1)
+    return float(-slope), float(intercept)
 
 
 def tail_order(omega0: Sequence[float], errors: Sequence[float | None]) -> float | None:

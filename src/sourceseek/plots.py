@@ -18,6 +18,26 @@ import numpy as np  # noqa: E402
 __all__ = ["averaging_error_figure", "save_figure"]
 
 
+def save_files(fig, directory, name: str, dpi: int = 140) -> list[str]:
+    """Save `fig` as ``NAME.png`` and ``NAME.pdf`` in `directory` (made if missing), close it.
+
+    Returns
+    -------
+    list of str
+        The two paths written.
+    """
+    from pathlib import Path
+
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for ext in ("png", "pdf"):
+        fig.savefig(d / f"{name}.{ext}", dpi=dpi)
+        paths.append(str(d / f"{name}.{ext}"))
+    plt.close(fig)
+    return paths
+
+
 def save_figure(fig, directory, name: str) -> str:
     """Save `fig` as ``NAME.png`` and ``NAME.pdf`` in `directory`; return ``figures/NAME``."""
     from pathlib import Path
@@ -44,6 +64,8 @@ def averaging_error_figure(results, labels=None):
     -------
     matplotlib.figure.Figure
     """
+    from .averaging_study import fit_order_line
+
     if not isinstance(results, (list, tuple)):
         results = [results]
     labels = labels or [""] * len(results)
@@ -64,11 +86,12 @@ def averaging_error_figure(results, labels=None):
             tail_txt = "" if tail is None else f", tail order {tail:.2f}"
             ax.loglog(w[ok], e[ok], marker=markers[i % 4], ls=ls, lw=0.6, color=color,
                       label=f"{name}{lab}{tail_txt}")
-            if fit and ok.sum() >= 3:
-                c = np.polyfit(np.log(w[ok]), np.log(e[ok]), 1)
+            line = fit_order_line(res.omega0, getattr(res, key)) if fit else None
+            if line is not None:  # the study's own fit (the order it reports)
+                p, logc = line
                 ww = np.geomspace(w[ok].min(), w[ok].max(), 50)
-                ax.loglog(ww, np.exp(np.polyval(c, np.log(ww))), ls=":", color="k", lw=0.8,
-                          label=f"least-squares fit, order {-c[0]:.2f}{lab}")
+                ax.loglog(ww, np.exp(logc) * ww ** (-p), ls=":", color="k", lw=0.8,
+                          label=f"least-squares fit, order {p:.2f}{lab}")
     ax.set_xlabel(r"dither frequency $\omega_0$ [rad/s]")
     ax.set_ylabel(r"averaging error $e(\omega_0)$ [m]")
     ax.grid(True, which="both", lw=0.3)
