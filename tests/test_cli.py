@@ -101,3 +101,19 @@ def test_report_writes_markdown_and_latex(tmp_path):
     results = json.loads((out / "results.json").read_text())
     assert results["prop1"]["verified"] is True
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".rep")]
+
+
+def test_written_files_follow_the_umask_and_figures_are_whole(tmp_path, monkeypatch):
+    import os
+
+    from sourceseek.cli import main
+
+    old = os.umask(0o022)
+    try:
+        out = tmp_path / "traj.png"
+        assert main(["simulate", "--ic", "1", "1", "0", "--T", "1", "--samples", "5",
+                     "--plot", str(out)]) == 0
+    finally:
+        os.umask(old)
+    assert out.stat().st_mode & 0o777 == 0o644  # not mkstemp's 0600
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

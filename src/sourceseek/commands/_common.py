@@ -116,6 +116,12 @@ def warn(message: str) -> None:
     sys.stderr.write(f"sourceseek: warning: {message}\n")
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write(path: str | os.PathLike, data: str | bytes) -> None:
     """Write `data` to `path` via a temporary file and a rename.
 
@@ -130,6 +136,7 @@ def atomic_write(path: str | os.PathLike, data: str | bytes) -> None:
         fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent or ".")
         with os.fdopen(fd, mode) as fh:
             fh.write(data)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a user's file follows the umask
         os.replace(tmp, target)
     except OSError as exc:
         try:
@@ -137,3 +144,27 @@ def atomic_write(path: str | os.PathLike, data: str | bytes) -> None:
         except (OSError, UnboundLocalError):
             pass
         raise SourceseekError(f"cannot write {target}: {exc.strerror or exc}") from None
+
+
+def write_figure(fig, *paths: str | os.PathLike) -> None:
+    """Write `fig` to each of `paths` atomically, then close it.
+
+    Each file is rendered in the format its suffix names, with a tight bounding box.
+
+    Raises
+    ------
+    SourceseekError
+        As :func:`atomic_write`.
+    """
+    import io
+
+    import matplotlib.pyplot as plt
+
+    try:
+        for path in paths:
+            buf = io.BytesIO()
+            fig.savefig(buf, format=str(path).rsplit(".", 1)[-1].lower(), dpi=150,
+                        bbox_inches="tight")
+            atomic_write(path, buf.getvalue())
+    finally:
+        plt.close(fig)

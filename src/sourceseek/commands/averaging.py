@@ -10,18 +10,16 @@ e ~ omega0^(-p) is fitted for both models.
 
 from __future__ import annotations
 
-import io
-
 from ..averaging_study import DEFAULT_OMEGA0, averaging_error_sweep
 from ..errors import ParameterError
 from ._common import (
     add_model_options,
-    atomic_write,
     emit_json,
     model_options,
     number,
     positive_number,
     warn,
+    write_figure,
 )
 
 NAME = "averaging"
@@ -59,10 +57,7 @@ def run(args) -> int:
     if args.plot:
         from ..plots import averaging_error_figure
 
-        fig = averaging_error_figure(res)
-        buf = io.BytesIO()
-        fig.savefig(buf, format=args.plot.rsplit(".", 1)[-1].lower(), dpi=150)
-        atomic_write(args.plot, buf.getvalue())
+        write_figure(averaging_error_figure(res), args.plot)
     if args.json:
         emit_json({**res.to_dict(), "warnings": list(res.notes)})
     else:

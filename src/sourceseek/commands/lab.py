@@ -23,6 +23,7 @@ from ._common import (
     positive_int,
     positive_number,
     warn,
+    write_figure,
 )
 
 NAME = "lab"
@@ -129,22 +130,12 @@ def _print(res) -> None:
 
 
 def _plot(res, folder: Path) -> None:
-    from ..commands._common import atomic_write
     from ..lab import figure_boxplots, figure_trajectories
 
     try:
         folder.mkdir(exist_ok=True)
     except OSError as exc:
         raise SourceseekError(f"cannot create {folder}: {exc.strerror}") from None
-    import io
-
-    import matplotlib.pyplot as plt
-
     for name, make in (("lab_boxplot", figure_boxplots), ("lab_trajectories",
                                                           figure_trajectories)):
-        fig = make(res)
-        for ext in ("png", "pdf"):
-            buf = io.BytesIO()
-            fig.savefig(buf, format=ext, dpi=150)
-            atomic_write(folder / f"{name}.{ext}", buf.getvalue())
-        plt.close(fig)
+        write_figure(make(res), *(folder / f"{name}.{ext}" for ext in ("png", "pdf")))

@@ -17,13 +17,13 @@ from ..api import resolve_setup
 from ..simulate import DEFAULT_ATOL, DEFAULT_RTOL, METHODS, integrate
 from ._common import (
     add_model_options,
-    atomic_write,
     emit_json,
     model_options,
     number,
     positive_int,
     positive_number,
     warn,
+    write_figure,
 )
 
 NAME = "simulate"
@@ -118,7 +118,4 @@ def _plot(tr, path: str) -> None:
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title(f"{tr.law} law on {tr.field}")
     ax.legend()
-    buf = io.BytesIO()
-    fig.savefig(buf, format=path.rsplit(".", 1)[-1].lower(), dpi=150)
-    plt.close(fig)
-    atomic_write(path, buf.getvalue())
+    write_figure(fig, path)
