@@ -267,6 +267,10 @@ def _plt():
     return plt
 
 
+#: The figures :func:`plot_study` writes (PNG and PDF each).
+FIGURES = ("drive_washout_bode", "drive_wheel_speeds", "drive_wheel_loop", "drive_trajectories")
+
+
 def _save(fig, stem) -> None:
     for ext in ("png", "pdf"):
         fig.savefig(f"{stem}.{ext}", dpi=150)

@@ -46,6 +46,7 @@ from .document import (
     render_markdown,
 )
 from .errors import SourceseekError, UnknownNameError
+from .outputs import check_report_folder, write_report_marker
 from .paths import cache_dir, list_scripts, load_script
 
 __all__ = [
@@ -447,6 +448,7 @@ def build_report(
     fresh: bool = False,
     pdf: bool = True,
     jobs: int | None = None,
+    force: bool = False,
 ) -> ReportSummary:
     """Run every proof and study and write the report folder.
 
@@ -469,16 +471,26 @@ def build_report(
     jobs : int, optional
         Sections built at once, each in its own process (default: the usable
         cores, at most 2; 1 builds them in this process, in order).
+    force : bool
+        Replace `out` even when it is not a previous sourceseek report. Without
+        it, an existing `out` that is neither empty nor a report (recognized by
+        :data:`sourceseek.outputs.REPORT_MARKER`) is refused before any work.
 
     Returns
     -------
     ReportSummary
+
+    Raises
+    ------
+    sourceseek.outputs.OutputExistsError
+        If `out` exists and is not a report folder (and `force` is false).
     """
     start = time.perf_counter()
     if jobs is None:
         jobs = min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                    else (os.cpu_count() or 1))
     out_dir = Path(out).resolve()
+    check_report_folder(out_dir, force=force)
     providers = discover_sections()
     if only:
         known = {p.id for p in providers}
@@ -536,7 +548,9 @@ def build_report(
         made_pdf, pdf_msg = _compile_pdf(tmp) if pdf else (False, "PDF not requested")
         if progress:
             progress(pdf_msg)
+        write_report_marker(tmp, version=__version__, quick=quick)
         files = sorted(str(p.relative_to(tmp)) for p in tmp.rglob("*") if p.is_file())
+        check_report_folder(out_dir, force=force)  # the target may have changed meanwhile
         _replace_dir(tmp, out_dir)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -751,10 +765,12 @@ def _sigterm_as_interrupt() -> Callable[[], None]:
 def _replace_dir(new: Path, target: Path) -> None:
     """Move `new` to `target`, replacing it; the old folder survives until the swap."""
     old = None
-    if target.exists():
+    if os.path.lexists(target):  # checked by check_report_folder: a report, or --force
         old = target.with_name(f".{target.name}.old-{os.getpid()}")
-        if old.exists():
+        if old.is_dir() and not old.is_symlink():
             shutil.rmtree(old)
+        elif os.path.lexists(old):
+            old.unlink()
         os.rename(target, old)
     try:
         os.rename(new, target)
@@ -763,5 +779,8 @@ def _replace_dir(new: Path, target: Path) -> None:
             os.rename(old, target)
         raise
     if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+        if old.is_dir() and not old.is_symlink():
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            old.unlink(missing_ok=True)
 

@@ -15,6 +15,7 @@ from ..params import parse_number, parse_set_assignments
 from ..readings import parse_reading_assignments
 
 __all__ = [
+    "add_force_option",
     "add_model_options",
     "atomic_write",
     "emit_json",
@@ -62,6 +63,13 @@ def add_model_options(p: argparse.ArgumentParser, *, params: bool = True) -> Non
     p.add_argument("--reading", action="append", default=[], metavar="KEY=VALUE",
                    help="choose a reading of the text (grad_perp=section|minus90|plus90, "
                         "dither_amplitude=a_omega0|a, washout_init=rest|steady); repeatable")
+
+
+def add_force_option(p: argparse.ArgumentParser) -> None:
+    """Add ``--force``: overwrite output files (or a report folder) of another kind."""
+    p.add_argument("--force", action="store_true",
+                   help="overwrite an existing output of another kind (by default sourceseek "
+                        "replaces only files and report folders it wrote, and refuses others)")
 
 
 def model_options(args: argparse.Namespace):
@@ -146,21 +154,27 @@ def atomic_write(path: str | os.PathLike, data: str | bytes) -> None:
         raise SourceseekError(f"cannot write {target}: {exc.strerror or exc}") from None
 
 
-def write_figure(fig, *paths: str | os.PathLike) -> None:
+def write_figure(fig, *paths: str | os.PathLike, force: bool = False) -> None:
     """Write `fig` to each of `paths` atomically, then close it.
 
     Each file is rendered in the format its suffix names, with a tight bounding box.
+    Before anything is written, every path is checked by
+    :func:`sourceseek.outputs.check_output_files`.
 
     Raises
     ------
     SourceseekError
-        As :func:`atomic_write`.
+        As :func:`atomic_write`; :class:`~sourceseek.outputs.OutputExistsError` when a
+        path holds a file of another kind (unless `force`).
     """
     import io
 
     import matplotlib.pyplot as plt
 
+    from ..outputs import check_output_files
+
     try:
+        check_output_files(paths, force=force)
         for path in paths:
             buf = io.BytesIO()
             fig.savefig(buf, format=str(path).rsplit(".", 1)[-1].lower(), dpi=150,

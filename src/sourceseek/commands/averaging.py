@@ -12,7 +12,9 @@ from __future__ import annotations
 
 from ..averaging_study import DEFAULT_OMEGA0, averaging_error_sweep
 from ..errors import ParameterError
+from ..outputs import check_output_file
 from ._common import (
+    add_force_option,
     add_model_options,
     emit_json,
     model_options,
@@ -41,6 +43,7 @@ def add_arguments(p):
                    help="horizon of the comparison [s] (default 30)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--plot", metavar="FILE", help="save the log-log plot of e vs omega0")
+    add_force_option(p)
 
 
 def run(args) -> int:
@@ -50,6 +53,8 @@ def run(args) -> int:
         raise ParameterError("use --omega0 W ... for the dither frequencies, not --set omega0")
     if args.plot and not args.plot.lower().endswith((".png", ".pdf", ".svg")):
         raise ParameterError(f"--plot {args.plot!r}: the file must end in .png, .pdf or .svg")
+    if args.plot:
+        check_output_file(args.plot, force=args.force)
     res = averaging_error_sweep(args.field, tuple(args.ic), omega0=args.omega0 or DEFAULT_OMEGA0,
                                 T=args.T, params=args.params, set_values=values, reading=reading)
     for n in res.notes:
@@ -57,7 +62,7 @@ def run(args) -> int:
     if args.plot:
         from ..plots import averaging_error_figure
 
-        write_figure(averaging_error_figure(res), args.plot)
+        write_figure(averaging_error_figure(res), args.plot, force=args.force)
     if args.json:
         emit_json({**res.to_dict(), "warnings": list(res.notes)})
     else:

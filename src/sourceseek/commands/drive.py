@@ -23,7 +23,7 @@ from pathlib import Path
 from ..errors import ParameterError, SourceseekError
 from ..params import parse_set_assignments
 from ..readings import Reading, parse_reading_assignments
-from ._common import emit_json, number, positive_int, positive_number, warn
+from ._common import add_force_option, emit_json, number, positive_int, positive_number, warn
 
 NAME = "drive"
 HELP = "the washout filter and the Nexus mecanum drive, and what they do to the ESC loop"
@@ -59,6 +59,7 @@ def add_arguments(p):
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.add_argument("--plot", metavar="DIR",
                    help="also write figures (PNG and PDF) into DIR (created if missing)")
+    add_force_option(p)
 
 
 def run(args) -> int:
@@ -86,6 +87,12 @@ def run(args) -> int:
         plot_dir = Path(args.plot)
         if plot_dir.exists() and not plot_dir.is_dir():
             raise ParameterError(f"--plot {args.plot!r} exists and is not a folder")
+        from ..outputs import check_output_files
+        from ..paths import load_script
+
+        figures = load_script("analysis", "drive_study").FIGURES
+        check_output_files((plot_dir / f"{n}.{ext}" for n in figures for ext in ("png", "pdf")),
+                           force=args.force)
     out = drive_study(args.omega0, params=args.params, field=args.field, ic=tuple(args.ic),
                       reading=reading, set_values=values, T=args.T, drive=dv,
                       substeps=args.substeps)

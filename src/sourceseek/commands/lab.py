@@ -16,6 +16,7 @@ from pathlib import Path
 
 from ..errors import ParameterError, SourceseekError
 from ._common import (
+    add_force_option,
     add_model_options,
     emit_json,
     model_options,
@@ -66,6 +67,7 @@ def add_arguments(p):
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.add_argument("--plot", metavar="DIR",
                    help="write lab_boxplot.png/.pdf and lab_trajectories.png/.pdf into DIR")
+    add_force_option(p)
 
 
 def run(args) -> int:
@@ -88,6 +90,9 @@ def run(args) -> int:
             raise ParameterError(f"--plot {args.plot!r} exists and is not a folder")
         if not plot_dir.parent.is_dir():
             raise ParameterError(f"--plot {args.plot!r}: its parent folder does not exist")
+        from ..outputs import check_output_files
+
+        check_output_files(_figure_paths(plot_dir), force=args.force)
     region = Region(*args.region) if args.region else Region()
     base = SensorConfig.ideal() if args.ideal_sensors else SensorConfig()
     cfg = base.updated(sign_relation=args.sign_relation, magnitude=args.magnitude)
@@ -101,7 +106,7 @@ def run(args) -> int:
     for w in warnings:
         warn(w)
     if plot_dir is not None:
-        _plot(res, plot_dir)
+        _plot(res, plot_dir, force=args.force)
     if args.json:
         emit_json({**res.as_dict(), "warnings": warnings})
         return 0
@@ -129,13 +134,21 @@ def _print(res) -> None:
               f"median max speed {np.median(r['speed_max']):.3g} m/s")
 
 
-def _plot(res, folder: Path) -> None:
+#: The figures ``--plot DIR`` writes, by name, and the function that draws each.
+_FIGURES = ("lab_boxplot", "lab_trajectories")
+
+
+def _figure_paths(folder: Path) -> list[Path]:
+    return [folder / f"{name}.{ext}" for name in _FIGURES for ext in ("png", "pdf")]
+
+
+def _plot(res, folder: Path, *, force: bool = False) -> None:
     from ..lab import figure_boxplots, figure_trajectories
 
     try:
         folder.mkdir(exist_ok=True)
     except OSError as exc:
         raise SourceseekError(f"cannot create {folder}: {exc.strerror}") from None
-    for name, make in (("lab_boxplot", figure_boxplots), ("lab_trajectories",
-                                                          figure_trajectories)):
-        write_figure(make(res), *(folder / f"{name}.{ext}" for ext in ("png", "pdf")))
+    for name, make in zip(_FIGURES, (figure_boxplots, figure_trajectories), strict=True):
+        write_figure(make(res), *(folder / f"{name}.{ext}" for ext in ("png", "pdf")),
+                     force=force)

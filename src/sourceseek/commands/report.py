@@ -12,7 +12,7 @@ import shlex
 import sys
 
 from ..report import build_report
-from ._common import positive_int
+from ._common import add_force_option, positive_int
 
 NAME = "report"
 HELP = "write the derivation report (proofs, studies, figures, results.json)"
@@ -28,6 +28,7 @@ def add_arguments(p):
                    help="recompute every section (default: reuse cached results when neither "
                         "the code nor the parameters changed)")
     p.add_argument("--no-pdf", action="store_true", help="do not compile report.pdf")
+    add_force_option(p)
     p.add_argument("--jobs", type=positive_int, metavar="N",
                    help="sections built at once, each in its own process (default: the usable "
                         "cores, at most 2)")
@@ -41,7 +42,7 @@ def run(args) -> int:
 
     summary = build_report(args.out, quick=args.quick, only=args.only, progress=progress,
                            command=shlex.join(["sourceseek", *sys.argv[1:]]), fresh=args.fresh,
-                           pdf=not args.no_pdf, jobs=args.jobs)
+                           pdf=not args.no_pdf, jobs=args.jobs, force=args.force)
     print(f"report written to {summary.out_dir} in {summary.elapsed_s:.1f} s "
           f"({len(summary.files)} files{', with report.pdf' if summary.pdf else ''})")
     return 0

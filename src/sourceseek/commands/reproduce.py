@@ -12,8 +12,9 @@ import os
 from pathlib import Path
 
 from ..errors import SourceseekError
+from ..outputs import check_output_files
 from ..reproduce import figure_names, get_figure, run_figure
-from ._common import emit_json
+from ._common import add_force_option, emit_json
 
 NAME = "reproduce"
 HELP = "regenerate the figures of the paper's simulations (Sec. V)"
@@ -34,6 +35,7 @@ def add_arguments(p):
     p.add_argument("--quick", action="store_true",
                    help="reduced runs (fewer initial conditions and omega0); captions say so")
     p.add_argument("--json", action="store_true", help="print each figure's numbers as JSON")
+    add_force_option(p)
 
 
 def _writable(folder: Path) -> None:
@@ -52,6 +54,8 @@ def run(args) -> int:
     names = [get_figure(n).name for n in args.figure] or figure_names()
     out = Path(args.out)
     _writable(out)
+    targets = [out / f"{get_figure(n).stem}.{ext}" for n in names for ext in ("png", "pdf")]
+    check_output_files(targets, force=args.force)
     done = {}
     for name in names:
         res = run_figure(name, out, quick=args.quick)

@@ -16,6 +16,7 @@ import io
 from ..api import resolve_setup
 from ..simulate import DEFAULT_ATOL, DEFAULT_RTOL, METHODS, integrate
 from ._common import (
+    add_force_option,
     add_model_options,
     emit_json,
     model_options,
@@ -58,6 +59,7 @@ def add_arguments(p):
     out.add_argument("--json", action="store_true", help="print the trajectory as JSON")
     out.add_argument("--csv", action="store_true", help="print the trajectory as CSV")
     p.add_argument("--plot", metavar="FILE", help="also save a plot of the path (PNG or PDF)")
+    add_force_option(p)
 
 
 def run(args) -> int:
@@ -71,6 +73,10 @@ def run(args) -> int:
         from ..errors import ParameterError
 
         raise ParameterError(f"--plot {args.plot!r}: the file must end in .png, .pdf or .svg")
+    if args.plot:
+        from ..outputs import check_output_file
+
+        check_output_file(args.plot, force=args.force)
     setup = resolve_setup(args.law, args.field, params=args.params, set_values=values,
                           reading=reading)
     horizon = setup.params.T if args.T is None else args.T
@@ -86,7 +92,7 @@ def run(args) -> int:
              f"atol {args.atol:g}; position {pos:.2g} m): the tolerances bound each step, "
              "not the accumulated error")
     if args.plot:
-        _plot(tr, args.plot)
+        _plot(tr, args.plot, force=args.force)
     if args.json:
         emit_json(tr.to_dict())
     elif args.csv:
@@ -103,7 +109,7 @@ def run(args) -> int:
     return 0
 
 
-def _plot(tr, path: str) -> None:
+def _plot(tr, path: str, *, force: bool = False) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -118,4 +124,4 @@ def _plot(tr, path: str) -> None:
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title(f"{tr.law} law on {tr.field}")
     ax.legend()
-    write_figure(fig, path)
+    write_figure(fig, path, force=force)
