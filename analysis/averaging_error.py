@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sourceseek.averaging_study import DEFAULT_OMEGA0, averaging_error_sweep
-from sourceseek.plots import averaging_error_figure, save_figure
+from sourceseek.report.plots import averaging_error_figure, save_figure
+from sourceseek.studies.averaging_error import DEFAULT_OMEGA0, averaging_error_sweep
 
 REPORT_SECTION = {"id": "averaging", "title": "The averaging error of the ESC loop", "order": 45}
 IC = (-7.0, 6.0, 90.0)
@@ -91,8 +91,8 @@ def _trajectory_figure(res, figures_dir, name):
 
 def report_section(ctx):
     """The report section: table, figures, fitted orders, verdicts."""
-    from sourceseek.document import Code, Figure, Heading, Num, Para, Table, joined
-    from sourceseek.report import Section
+    from sourceseek.report.build import Section
+    from sourceseek.report.document import Code, Figure, Heading, Num, Para, Table, joined
 
     res = run(quick=ctx.quick)
     sec = Section(REPORT_SECTION["id"], REPORT_SECTION["title"], REPORT_SECTION["order"])

@@ -1,6 +1,6 @@
 """Certification table: every check on each map of Sec. V and on the fan field of Sec. VI.
 
-Runs :func:`sourceseek.claims.check_field` (interval method, and in a full run
+Runs :func:`sourceseek.studies.claims.check_field` (interval method, and in a full run
 also the grid method) on the quadratic map, the two non-quadratic maps of
 Sec. V and the fitted fan field (eq:fitted_poly) in its active area d >= 0.5 m,
 and sets each verdict beside what the paper says about that field. Every
@@ -31,11 +31,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sourceseek import claims  # noqa: E402
-from sourceseek import symbols as S  # noqa: E402
-from sourceseek.certify import CLAIMS, WITNESS_PRECISION  # noqa: E402
-from sourceseek.codegen import numpy_function  # noqa: E402
-from sourceseek.fields import FIELDS  # noqa: E402
+from sourceseek.codegen.generate import numpy_function  # noqa: E402
+from sourceseek.numeric.certify import CLAIMS, WITNESS_PRECISION  # noqa: E402
+from sourceseek.studies import claims  # noqa: E402
+from sourceseek.symbolic import symbols as S  # noqa: E402
+from sourceseek.symbolic.fields import FIELDS  # noqa: E402
 
 REPORT_SECTION = {"id": "certification", "title": "Certification of the propositions' claims "
                   "per field", "order": 30}
@@ -88,7 +88,7 @@ def run(*, quick: bool = False, out: str | Path = "certification_out",
     -------
     dict
         ``fields``: per field, ``region`` and the checks by method (each
-        :meth:`sourceseek.certify.CheckResult.as_dict`); ``paper``: what the
+        :meth:`sourceseek.numeric.certify.CheckResult.as_dict`); ``paper``: what the
         paper says and the verdict; ``figures``.
     """
     out = Path(out)
@@ -182,15 +182,15 @@ def _figure(res: dict, out: Path, n: int) -> list[str]:
 
 
 def _status_cell(key: str, c: dict):
-    from sourceseek.document import Num
+    from sourceseek.report.document import Num
 
     return [Num(f"{key}.status", c["status"], "s")]
 
 
 def report_section(ctx):
     """The certification section of the report."""
-    from sourceseek.document import Bullets, Code, Figure, Num, Para, Table
-    from sourceseek.report import Section
+    from sourceseek.report.build import Section
+    from sourceseek.report.document import Bullets, Code, Figure, Num, Para, Table
 
     sid = REPORT_SECTION["id"]
     sec = Section(sid, REPORT_SECTION["title"], REPORT_SECTION["order"])
@@ -316,7 +316,8 @@ def report_section(ctx):
         q = F["quadratic"]["interval"]
         items.append(["Quadratic map: every check holds (", ", ".join(
             c for c in CHECKS if q[c]["status"] == "holds"), "). dV/dtau of the Appendix's "
-            "averaged system (taken from sourceseek.averaging) is certified <= 0 for every "
+            "averaged system (taken from sourceseek.symbolic.averaging) is certified <= 0 "
+            "for every "
             "heading and for C_z1, C_z2, c1, c2 in a box of positive values."])
     items.append(["vdot_nonpositive holds for every field (it is the identity dV/dt = -k1 "
                   "<grad J, v>^2, true for every J); what distinguishes the fields is the "

@@ -1,6 +1,6 @@
 """Report section: the claims audit, every claim of the paper with a computed verdict.
 
-Runs :func:`sourceseek.audit.run_audit` and writes the table of claims: where
+Runs :func:`sourceseek.studies.audit.run_audit` and writes the table of claims: where
 each is made, what was run, the numbers, the verdict and the reading(s) under
 which it holds; then one subsection per claim with its evidence under the
 paper's reading and under the reading that reproduces it, beside the figures
@@ -21,8 +21,8 @@ import json
 import sys
 from collections import Counter
 
-from sourceseek import audit as A
-from sourceseek import reproduce as R
+from sourceseek.studies import audit as A
+from sourceseek.studies import sec5 as R
 
 REPORT_SECTION = {"id": "claims_audit",
                   "title": "Claims audit: every claim of the paper, tested under every reading",
@@ -52,7 +52,7 @@ def run(*, quick: bool = False, precomputed: dict | None = None) -> dict:
     Parameters
     ----------
     quick : bool
-        Reduced runs (:func:`sourceseek.reproduce.study_sizes`); the claims
+        Reduced runs (:func:`sourceseek.studies.sec5.study_sizes`); the claims
         whose computation has no reduced form are left out and listed.
     precomputed : dict, optional
         Claim results already computed (by id), e.g. in parallel by the report.
@@ -78,7 +78,7 @@ def run(*, quick: bool = False, precomputed: dict | None = None) -> dict:
 
 
 def _value(e: dict, key: str):
-    from sourceseek.document import Num
+    from sourceseek.report.document import Num
 
     v = e["value"]
     unit = "" if e["unit"] in ("", "1") else e["unit"]
@@ -115,8 +115,8 @@ def _numbers_cell(c: dict, i: int, sid: str) -> list:
 
 def report_section(ctx):
     """The report section: the table of claims, then each claim with its evidence."""
-    from sourceseek.document import Code, Figure, Heading, Num, Para, Table
-    from sourceseek.report import Section
+    from sourceseek.report.build import Section
+    from sourceseek.report.document import Code, Figure, Heading, Num, Para, Table
 
     sid = REPORT_SECTION["id"]
     sec = Section(sid, REPORT_SECTION["title"], REPORT_SECTION["order"])
@@ -134,7 +134,7 @@ def report_section(ctx):
         " of its initial distance and stays there to the end of the horizon; 'faster' and "
         "'slower' are rank statements (Spearman's rank correlation at level ",
         Num(f"{sid}.alpha", res["alpha"], "g"), ", or the strict order of a handful of runs). "
-        "The computations are in ", Code("sourceseek.audit"), "; ", Code("sourceseek audit "
+        "The computations are in ", Code("sourceseek.studies.audit"), "; ", Code("sourceseek audit "
                                                                          "--json"),
         " prints the same verdicts."]))
     counts = res["counts"]
@@ -175,7 +175,7 @@ def report_section(ctx):
         for name in c["figures"]:
             spec = R.get_figure(name)
             if not (ctx.figures_dir / f"{spec.stem}.png").is_file():
-                from sourceseek.paths import load_script
+                from sourceseek.core.paths import load_script
 
                 load_script("analysis", spec.script).run(quick=ctx.quick, out=ctx.figures_dir)
             sec.blocks.append(Figure(f"figures/{spec.stem}", caption=[

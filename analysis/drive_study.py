@@ -1,6 +1,6 @@
 """What the Nexus drive does to the ESC loop: the report section "drive and washout".
 
-Runs :func:`sourceseek.drive_loop.drive_study` over the dither frequencies
+Runs :func:`sourceseek.studies.drive_loop.drive_study` over the dither frequencies
 omega0 (the experiment's 0.2 to 1.5 rad/s and values above the paper's 2 rad/s
 limit), a sensitivity study over the assumed motor speed, and the
 cross-validation of the python-control interconnect against the CasADi loop;
@@ -26,14 +26,14 @@ from pathlib import Path
 import numpy as np
 
 from sourceseek import api
-from sourceseek import drive as D
-from sourceseek import drive_loop as L
-from sourceseek.document import Bullets, Code, Figure, Heading, Math, Num, Para, Table
-from sourceseek.errors import IntegrationError
-from sourceseek.params import SWEEPS
-from sourceseek.paths import load_script
-from sourceseek.readings import Reading
-from sourceseek.report import Section, SectionContext
+from sourceseek.core.errors import IntegrationError
+from sourceseek.core.params import SWEEPS
+from sourceseek.core.paths import load_script
+from sourceseek.core.readings import Reading
+from sourceseek.report.build import Section, SectionContext
+from sourceseek.report.document import Bullets, Code, Figure, Heading, Math, Num, Para, Table
+from sourceseek.studies import drive as D
+from sourceseek.studies import drive_loop as L
 
 REPORT_SECTION = {"id": "drive", "title": "The washout filter and the Nexus drive", "order": 60}
 
@@ -118,8 +118,8 @@ def _fm_is_identity() -> bool:
 
 def _locked_orbit(ps, reading: Reading) -> tuple[float, float]:
     """psi0 [rad] and rho0 [m] of the phase-locked model at `ps` (NaN when it does not lock)."""
-    from sourceseek import averaging
-    from sourceseek.fields import FIELDS
+    from sourceseek.symbolic import averaging
+    from sourceseek.symbolic.fields import FIELDS
 
     try:
         orbit = averaging.phase_locked_model(FIELDS["quadratic"], reading).locked_orbit(
@@ -142,7 +142,7 @@ def run(*, quick: bool = False, out: str | Path | None = None) -> dict:
     Returns
     -------
     dict
-        ``study`` (:func:`~sourceseek.drive_loop.drive_study`), ``findings``,
+        ``study`` (:func:`~sourceseek.studies.drive_loop.drive_study`), ``findings``,
         ``sensitivity``, ``cross_validation``, ``rest_reading``.
     """
     cfg = QUICK if quick else FULL
@@ -157,7 +157,7 @@ def run(*, quick: bool = False, out: str | Path | None = None) -> dict:
     steady = np.array([study["wheel_demand"][f"{w:g}"]["steady_peak_wheel_speed"] for w in oms])
     slope = float(np.polyfit(oms, steady, 1)[0])
     ps = api.resolve_setup("esc", "quadratic", params="esc_experiment").params
-    # the phase-locked orbit of the corrected averaged model (sourceseek.averaging), at the
+    # the phase-locked orbit of the corrected averaged model (sourceseek.symbolic.averaging), at the
     # experiment's parameters: relative heading psi0 and radius rho0 of the dither circle
     psi0, rho0 = _locked_orbit(ps, reading)
     L_half = (dv.robot.d_W + dv.robot.d_L) / 2
@@ -277,7 +277,7 @@ def _save(fig, stem) -> None:
 
 
 def plot_study(study: dict, out_dir: str | Path) -> list[str]:
-    """Draw the figures of a :func:`~sourceseek.drive_loop.drive_study` result.
+    """Draw the figures of a :func:`~sourceseek.studies.drive_loop.drive_study` result.
 
     Writes ``drive_washout_bode``, ``drive_wheel_speeds``, ``drive_wheel_loop`` and
     ``drive_trajectories`` (PNG and PDF) into `out_dir`.
@@ -645,7 +645,8 @@ def report_section(ctx: SectionContext) -> Section:
         "commanded wheel speed grows linearly in omega0: fitted slope ",
         n("findings.steady_slope", fnd["steady_wheel_speed_slope"], ".4g"),
         " rad/s per rad/s; the prediction (|rho0| + (d_W + d_L)/2)/r, with rho0 the radius "
-        "of the dither circle of the corrected phase-locked model (sourceseek.averaging) at "
+        "of the dither circle of the corrected phase-locked model "
+        "(sourceseek.symbolic.averaging) at "
         "these parameters, gives ", n("findings.steady_slope_predicted",
                                      fnd["steady_wheel_speed_slope_predicted"], ".4g"),
         ". It reaches the clamp at omega0 = ", n("findings.omega0_at_limit",

@@ -1,6 +1,6 @@
 """The lab's fitted fan field: speed and gradient maps, critical circles, release outcomes.
 
-Analyses [1] eq:fitted_poly with :mod:`sourceseek.fan`: where v rises and falls
+Analyses [1] eq:fitted_poly with :mod:`sourceseek.studies.fan`: where v rises and falls
 with the distance d, its critical circles and their kind, where it is
 non-physical, where the airflow direction (the sensors' proxy for grad J) and
 grad J disagree, and where projected gradient ascent takes a robot released at
@@ -33,7 +33,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sourceseek.fan import (  # noqa: E402
+from sourceseek.core.params import FAN_FIT, get_parameter_set  # noqa: E402
+from sourceseek.report.plots import save_files  # noqa: E402
+from sourceseek.studies.fan import (  # noqa: E402
     analyze_fan,
     fan_functions,
     radial_rate_identity,
@@ -41,8 +43,6 @@ from sourceseek.fan import (  # noqa: E402
     sign_relation_on_grid,
     simulate_releases,
 )
-from sourceseek.params import FAN_FIT, get_parameter_set  # noqa: E402
-from sourceseek.plots import save_files  # noqa: E402
 
 REPORT_SECTION = {"id": "fan_field", "title": "The lab's fan field (eq:fitted_poly)",
                   "order": 50}
@@ -169,9 +169,9 @@ def report_section(ctx):
     """The fan field section of the report."""
     import sympy as sp
 
-    from sourceseek.document import Bullets, Code, Equation, Figure, Num, Para, Table, joined
-    from sourceseek.fan import v_of_R
-    from sourceseek.report import Section
+    from sourceseek.report.build import Section
+    from sourceseek.report.document import Bullets, Code, Equation, Figure, Num, Para, Table, joined
+    from sourceseek.studies.fan import v_of_R
 
     sec = Section(REPORT_SECTION["id"], REPORT_SECTION["title"], REPORT_SECTION["order"])
     res = run(quick=ctx.quick, out=ctx.figures_dir)

@@ -2,7 +2,7 @@
 
 The ESC loop on J = -z1^2 - (z2 - z1^2)^2 for the omega0 values of the paper's sweep, each
 to the caption's running time t, from (-1, 2, -60 deg), under the readings
-of the figure spec (:data:`sourceseek.reproduce.FIGURES`). The claims audit
+of the figure spec (:data:`sourceseek.studies.sec5.FIGURES`). The claims audit
 runs every reading.
 
 Run standalone: ``python analysis/fig_esc_omega0_parabolic.py [--quick] [--out DIR]``.
@@ -18,8 +18,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from sourceseek import reproduce as R
-from sourceseek import reproduce_plots as P
+from sourceseek.report import sec5_figures as P
+from sourceseek.studies import sec5 as R
 
 #: What the figure shows (caption).
 WHAT = "ESC paths on J = -z1^2 - (z2 - z1^2)^2"
@@ -46,7 +46,7 @@ def run(*, quick: bool = False, out: Path | None = None) -> dict:
 
 
 def caption(res: dict, key: str) -> list:
-    """The caption, every number a :class:`~sourceseek.document.Num` of `res` (at `key`)."""
+    """The caption, every number a :class:`~sourceseek.report.document.Num` of `res` (at `key`)."""
     return P.omega0_caption(res, key, WHAT)
 
 

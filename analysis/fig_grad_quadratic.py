@@ -19,8 +19,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from sourceseek import reproduce as R
-from sourceseek import reproduce_plots as P
+from sourceseek.report import sec5_figures as P
+from sourceseek.studies import sec5 as R
 
 NAME = "grad_quadratic"
 
@@ -46,7 +46,7 @@ def run(*, quick: bool = False, out: Path | None = None) -> dict:
 
 
 def caption(res: dict, key: str) -> list:
-    """The caption, every number a :class:`~sourceseek.document.Num` of `res` (at `key`)."""
+    """The caption, every number a :class:`~sourceseek.report.document.Num` of `res` (at `key`)."""
     return P.gradient_trajectory_caption(res, key)
 
 

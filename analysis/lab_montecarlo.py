@@ -1,6 +1,6 @@
 """The lab as a simulation: the sensor chain, the gradient estimate, Monte Carlo of both laws.
 
-Uses :mod:`sourceseek.sensors` and :mod:`sourceseek.lab` to
+Uses :mod:`sourceseek.numeric.sensors` and :mod:`sourceseek.studies.lab` to
 
 1. draw the model sensor's calibration loop (cf. [1] Fig. 'sensor calibration');
 2. test the paper's claims about the chain: the monotone response and its
@@ -41,8 +41,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.stats import spearmanr  # noqa: E402
 
-from sourceseek.fan import analyze_fan, fan_functions  # noqa: E402
-from sourceseek.lab import (  # noqa: E402
+from sourceseek.core.params import FAN_FIT, SENSOR_CALIBRATION, get_parameter_set  # noqa: E402
+from sourceseek.core.readings import Reading  # noqa: E402
+from sourceseek.numeric.sensors import GradientEstimator, SensorArray, SensorConfig  # noqa: E402
+from sourceseek.report.plots import save_files  # noqa: E402
+from sourceseek.studies.fan import analyze_fan, fan_functions  # noqa: E402
+from sourceseek.studies.lab import (  # noqa: E402
     EXPERIMENT_OMEGA0,
     Region,
     controllers,
@@ -52,10 +56,6 @@ from sourceseek.lab import (  # noqa: E402
     sensor_findings,
     simulate_lab,
 )
-from sourceseek.params import FAN_FIT, SENSOR_CALIBRATION, get_parameter_set  # noqa: E402
-from sourceseek.plots import save_files  # noqa: E402
-from sourceseek.readings import Reading  # noqa: E402
-from sourceseek.sensors import GradientEstimator, SensorArray, SensorConfig  # noqa: E402
 
 REPORT_SECTION = {"id": "lab_montecarlo", "title": "The sensors and the lab, simulated",
                   "order": 50}
@@ -185,7 +185,7 @@ def run(*, quick: bool = False, out: str | Path = "lab_out", seed: int = 2026) -
     Returns
     -------
     dict
-        ``setting``, ``findings`` (:func:`sourceseek.lab.sensor_findings`),
+        ``setting``, ``findings`` (:func:`sourceseek.studies.lab.sensor_findings`),
         ``estimate`` (:func:`estimate_vs_true_gradient`), ``deadlock``,
         ``gradient`` (per variant: stats and the fraction of samples whose
         estimate points within 90 degrees of grad J), ``esc`` (per variant:
@@ -280,8 +280,8 @@ def _change_word(j_intervals, s_intervals) -> str:
 
 def report_section(ctx):
     """The sensors-and-lab section of the report."""
-    from sourceseek.document import Bullets, Code, Figure, Num, Para, Table
-    from sourceseek.report import Section
+    from sourceseek.report.build import Section
+    from sourceseek.report.document import Bullets, Code, Figure, Num, Para, Table
 
     sec = Section(REPORT_SECTION["id"], REPORT_SECTION["title"], REPORT_SECTION["order"])
     res = run(quick=ctx.quick, out=ctx.figures_dir)
@@ -314,7 +314,8 @@ def report_section(ctx):
     not_moved = ext["same_count"] and ext["max_shift_m"] <= ext["grid_step_m"]
     peak_kept = all(abs(p["peak_at_m"] - p["ridge_m"]) <= p["path_step_m"] for p in hp.values())
     sec.blocks += [
-        Para(["The chain of ", Code("sourceseek.sensors"), " per sensor: flow component along "
+        Para(["The chain of ", Code("sourceseek.numeric.sensors"),
+               " per sensor: flow component along "
               "its axis (the lee sensor sees a fraction ",
               N("setting.sensors.shielding", sens["shielding"], "g"),
               " of it, an assumption: without it the argmax pairing has nothing to choose), "

@@ -1,6 +1,6 @@
 """Report section: the simulations of Sec. V, regenerated figure by figure.
 
-Runs every figure script of :data:`sourceseek.reproduce.FIGURES`
+Runs every figure script of :data:`sourceseek.studies.sec5.FIGURES`
 (``analysis/fig_<name>.py``) and puts each figure into the report with a
 caption that names its parameters, readings and script; every number quoted
 is in ``results.json`` under ``reproduced_figures``.
@@ -21,8 +21,8 @@ import json
 import sys
 from pathlib import Path
 
-from sourceseek import reproduce as R
-from sourceseek.paths import load_script
+from sourceseek.core.paths import load_script
+from sourceseek.studies import sec5 as R
 
 REPORT_SECTION = {"id": "reproduced_figures",
                   "title": "Sec. V reproduced: the paper's simulations, regenerated", "order": 70}
@@ -57,8 +57,8 @@ def run(*, quick: bool = False, out: Path | None = None) -> dict:
 
 def report_section(ctx):
     """The report section: every figure beside the parameters and readings it uses."""
-    from sourceseek.document import Code, Figure, Heading, Num, Para, Table
-    from sourceseek.report import Section
+    from sourceseek.report.build import Section
+    from sourceseek.report.document import Code, Figure, Heading, Num, Para, Table
 
     sid = REPORT_SECTION["id"]
     sec = Section(sid, REPORT_SECTION["title"], REPORT_SECTION["order"])
@@ -67,7 +67,7 @@ def report_section(ctx):
     tol = res["tolerances"]
     sec.blocks.append(Para([
         "Every simulation of Sec. V is run again from the parameters of the captions and the "
-        "text (", Code("sourceseek.params"), "), by the script named in each caption. The "
+        "text (", Code("sourceseek.core.params"), "), by the script named in each caption. The "
         "integrator is CVODES with rtol = ", Num(f"{sid}.tolerances.rtol", tol["rtol"], "g"),
         " and atol = ", Num(f"{sid}.tolerances.atol", tol["atol"], "g"),
         ". T_s is the time to reach the ball of radius ",

@@ -1,7 +1,7 @@
 """The washout filter s/(s+h) of the ESC law: Bode data, step response, discretization.
 
 For every ESC setting of the paper (each parameter set and omega0 sweep of
-:mod:`sourceseek.params`): the gain and phase of the washout at omega0; the
+:mod:`sourceseek.core.params`): the gain and phase of the washout at omega0; the
 cross-check of its state-space form against the washout state the ESC loop
 integrates; its step response against ``exp(-h t)``; its Tustin and ZOH
 discretizations at the wheel loop's 50 ms and the orders of their errors at
@@ -25,10 +25,10 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
-from sourceseek import drive as D
-from sourceseek import model
-from sourceseek import symbols as S
-from sourceseek.params import PARAMETER_SETS
+from sourceseek.core.params import PARAMETER_SETS
+from sourceseek.studies import drive as D
+from sourceseek.symbolic import model
+from sourceseek.symbolic import symbols as S
 
 #: Sample time of the discretization table [s]: the Nexus wheel loop's.
 SAMPLE_TIME = 0.05

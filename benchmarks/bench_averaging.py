@@ -19,10 +19,11 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from sourceseek import averaging, codegen
 from sourceseek.api import resolve_setup
-from sourceseek.averaging_study import DEFAULT_OMEGA0, averaging_error_sweep
-from sourceseek.readings import parse_reading_assignments
+from sourceseek.codegen import generate as codegen
+from sourceseek.core.readings import parse_reading_assignments
+from sourceseek.studies.averaging_error import DEFAULT_OMEGA0, averaging_error_sweep
+from sourceseek.symbolic import averaging
 
 
 def baseline(reading, T=30.0):

@@ -43,9 +43,9 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from sourceseek import integrators
 from sourceseek.api import resolve_setup
-from sourceseek.simulate import integrate, integrate_batch
+from sourceseek.numeric import integrators
+from sourceseek.numeric.simulate import integrate, integrate_batch
 
 IC = (-7.0, 6.0, 90.0)
 T_SINGLE, N_SINGLE = 3500.0, 3501
@@ -298,8 +298,8 @@ def run_cli(compiled):
 
 def mapaccum_rk4(compiled, x0, p, nsub, intervals):
     """The toolkit's CasADi RK4 (mapaccum, compiled) over `intervals` samples of 1 s."""
-    from sourceseek.codegen import compiled_function
-    from sourceseek.simulate import RK4_CHUNK
+    from sourceseek.codegen.generate import compiled_function
+    from sourceseek.numeric.simulate import RK4_CHUNK
 
     F = compiled_function(integrators.rk4_casadi(compiled, nsub, RK4_CHUNK))
     xw, turns = x0.copy(), np.zeros(1)

@@ -21,15 +21,16 @@ import sys
 
 import sympy as sp
 
-from sourceseek import symbols as S
-from sourceseek.lyapunov import (
+from sourceseek.core.readings import Reading
+from sourceseek.symbolic import symbols as S
+from sourceseek.symbolic.lyapunov import (
     gradient_of_loop_field,
     lasalle_derivative,
     lasalle_function,
     lyapunov_derivative,
     prop1_lyapunov,
 )
-from sourceseek.model import (
+from sourceseek.symbolic.model import (
     ClosedLoop,
     cross2,
     embedded_closed_loop,
@@ -38,7 +39,7 @@ from sourceseek.model import (
     perp,
     v_theta,
 )
-from sourceseek.proof import (
+from sourceseek.symbolic.proof import (
     Proof,
     check_identity,
     definition,
@@ -47,7 +48,6 @@ from sourceseek.proof import (
     implication,
     proof_main,
 )
-from sourceseek.readings import Reading
 
 PROOF_ID = "prop1"
 TITLE = "Proposition 1: projected gradient ascent solves source seeking globally"
@@ -73,7 +73,7 @@ def build_proof(reading: Reading | None = None, loop: ClosedLoop | None = None) 
         Reading of grad_perp (default: -90 degrees, as eq:crossproduct states).
     loop : ClosedLoop, optional
         The embedded closed loop to check (default: the model's
-        :func:`~sourceseek.model.embedded_closed_loop` for the undefined J).
+        :func:`~sourceseek.symbolic.model.embedded_closed_loop` for the undefined J).
         Pass an altered loop to see the proof fail.
 
     Returns
@@ -219,13 +219,13 @@ REPORT_SECTION = {"id": "prop1", "title": "Proposition 1: executable proof", "or
 
 def report_section(ctx):
     """The report section: the proof under the paper's reading, step by step."""
-    from sourceseek.report import Section, proof_blocks, proof_witnesses
+    from sourceseek.report.build import Section, proof_blocks, proof_witnesses
 
     proof = build_proof()
     sec = Section(REPORT_SECTION["id"], REPORT_SECTION["title"], REPORT_SECTION["order"])
     sec.blocks = proof_blocks(proof, sec.id)
     alt = build_proof(Reading(grad_perp="plus90"))
-    from sourceseek.document import Para
+    from sourceseek.report.document import Para
 
     failed = [s.id for s in alt.steps if not s.ok]
     sec.blocks.append(Para([

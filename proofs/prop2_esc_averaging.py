@@ -9,7 +9,7 @@ averaging step are stated and checked: which signals are frozen over a dither
 period, and whether they are slow in the closed loop (symbolically, by the
 omega0 -> infinity limit of their rates in the time scale tau, and
 numerically, along a simulated run). Finally the corrected, phase-locked
-averaged model (:mod:`sourceseek.averaging`) is checked with the same
+averaged model (:mod:`sourceseek.symbolic.averaging`) is checked with the same
 Lyapunov function the paper's argument would use.
 
 Run standalone: ``python proofs/prop2_esc_averaging.py [--json]``.
@@ -28,10 +28,11 @@ import sys
 import numpy as np
 import sympy as sp
 
-from sourceseek import averaging as A
-from sourceseek import symbols as S
-from sourceseek.fields import FIELDS
-from sourceseek.proof import (
+from sourceseek.core.readings import Reading
+from sourceseek.symbolic import averaging as A
+from sourceseek.symbolic import symbols as S
+from sourceseek.symbolic.fields import FIELDS
+from sourceseek.symbolic.proof import (
     Proof,
     check_identity,
     definition,
@@ -40,7 +41,6 @@ from sourceseek.proof import (
     implication,
     proof_main,
 )
-from sourceseek.readings import Reading
 
 PROOF_ID = "prop2"
 TITLE = "Proposition 2: ESC-based projected gradient ascent (quadratic J, averaging)"
@@ -64,7 +64,7 @@ MEASURE = {"ic": (-7.0, 6.0, 90.0), "omega0": 100.0, "T": 6.0, "from_t": 2.0}
 def _measure_slowness(reading: Reading) -> dict:
     """Heading advance and position-oscillation radius per dither period along a simulation."""
     from sourceseek.api import simulate
-    from sourceseek.errors import IntegrationError
+    from sourceseek.core.errors import IntegrationError
 
     w0 = MEASURE["omega0"]
     P = 2 * math.pi / w0
@@ -268,8 +268,8 @@ REPORT_SECTION = {"id": "prop2", "title": "Proposition 2: executable proof and t
 
 def report_section(ctx):
     """The report section: every Appendix step and the Lyapunov argument, with statuses."""
-    from sourceseek.document import Para
-    from sourceseek.report import Section, proof_blocks, proof_witnesses
+    from sourceseek.report.build import Section, proof_blocks, proof_witnesses
+    from sourceseek.report.document import Para
 
     proof = build_proof()
     sec = Section(REPORT_SECTION["id"], REPORT_SECTION["title"], REPORT_SECTION["order"])

@@ -6,10 +6,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sourceseek import audit as A
-from sourceseek import reproduce as R
 from sourceseek.cli import main
-from sourceseek.errors import UnknownNameError
+from sourceseek.core.errors import UnknownNameError
+from sourceseek.studies import audit as A
+from sourceseek.studies import sec5 as R
 
 ESC = A._universe("esc")
 GRAD_TS = A._universe("gradient", ts=True)
@@ -194,8 +194,8 @@ def test_quick_audit_runs_every_claim_but_the_full_only_ones():
 
 @pytest.mark.slow
 def test_claims_audit_section_quick(tmp_path):
-    from sourceseek.paths import load_script
-    from sourceseek.report import SectionContext
+    from sourceseek.core.paths import load_script
+    from sourceseek.report.build import SectionContext
 
     mod = load_script("analysis", "claims_audit")
     (tmp_path / "figures").mkdir()

@@ -5,12 +5,17 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from sourceseek import averaging as A
-from sourceseek import codegen, model
-from sourceseek import symbols as S
-from sourceseek.averaging_study import averaging_error_sweep, fit_order, quadratic_coefficients
-from sourceseek.fields import FIELDS, get_field
-from sourceseek.readings import Reading
+from sourceseek.codegen import generate as codegen
+from sourceseek.core.readings import Reading
+from sourceseek.studies.averaging_error import (
+    averaging_error_sweep,
+    fit_order,
+    quadratic_coefficients,
+)
+from sourceseek.symbolic import averaging as A
+from sourceseek.symbolic import model
+from sourceseek.symbolic import symbols as S
+from sourceseek.symbolic.fields import FIELDS, get_field
 
 
 def test_appendix_steps_that_hold_and_those_that_do_not():
@@ -92,7 +97,7 @@ def test_symbolic_and_generated_corrected_model_agree(rng, name):
 def test_position_integrals_give_the_moving_average():
     loop = A.with_position_integrals(model.gradient_closed_loop(FIELDS["quadratic"], Reading()))
     comp = codegen.compile_closed_loop(loop)
-    from sourceseek.simulate import integrate
+    from sourceseek.numeric.simulate import integrate
 
     tr = integrate(comp, (4, 3, 30), {"k1": 1.0, "k2": 10.0}, 5.0, samples=2001)
     I1 = tr.state("I1")

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from sourceseek import certify as C
-from sourceseek import symbols as S
-from sourceseek.codegen import numpy_function
-from sourceseek.codegen_interval import interval_function
-from sourceseek.errors import ParameterError
+from sourceseek.codegen.generate import numpy_function
+from sourceseek.codegen.interval import interval_function
+from sourceseek.core.errors import ParameterError
+from sourceseek.numeric import certify as C
+from sourceseek.symbolic import symbols as S
 
 z1, z2, th = S.z1, S.z2, S.theta
 BOX = C.Region(-2.0, 2.0, -2.0, 2.0)
@@ -28,7 +28,8 @@ def system(exprs, variables=(z1, z2), strict=None, ranges=None, name="test"):
 
 
 def test_certify_and_interval_never_import_sympy():
-    code = "import sys, sourceseek.certify, sourceseek.interval; print('sympy' in sys.modules)"
+    code = ("import sys, sourceseek.numeric.certify, sourceseek.numeric.interval; "
+            "print('sympy' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode == 0, out.stderr

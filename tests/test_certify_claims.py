@@ -13,10 +13,10 @@ import sympy as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sourceseek import certify as C
-from sourceseek import claims
-from sourceseek import symbols as S
-from sourceseek.fields import FIELDS, get_field
+from sourceseek.numeric import certify as C
+from sourceseek.studies import claims
+from sourceseek.symbolic import symbols as S
+from sourceseek.symbolic.fields import FIELDS, get_field
 
 z1, z2 = S.z1, S.z2
 PAPER_MAPS = ("quadratic", "cubic_valley", "parabolic_valley")
@@ -236,7 +236,7 @@ def test_expression_claim_splits_positive_factors_and_needs_values():
     assert sorted(info["positive_factors"]) == ["a", "k1"]
     assert C.interval_inequalities(system, claims.default_region(FIELDS["quadratic"])
                                    ).status == "holds"
-    from sourceseek.errors import ParameterError
+    from sourceseek.core.errors import ParameterError
 
     with pytest.raises(ParameterError):
         claims.expression_claim(-S.c1 * z1**2 + S.c2, [z1, z2])
@@ -364,7 +364,7 @@ def assert_zero_of_gradient(g, p):
 
 
 def _nums(blocks):
-    from sourceseek.document import Bullets, Figure, Num, Para, Table
+    from sourceseek.report.document import Bullets, Figure, Num, Para, Table
 
     def walk(x):
         if isinstance(x, Num):
@@ -388,8 +388,8 @@ def _nums(blocks):
 def test_certification_section_quick(tmp_path):
     import json
 
-    from sourceseek.paths import load_script
-    from sourceseek.report import SectionContext
+    from sourceseek.core.paths import load_script
+    from sourceseek.report.build import SectionContext
 
     mod = load_script("analysis", "certification_table")
     (tmp_path / "figures").mkdir()

@@ -10,17 +10,17 @@ import sympy as sp
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sourceseek import symbols as S
-from sourceseek.certify import lower, upper
-from sourceseek.codegen import numpy_function
-from sourceseek.codegen_interval import (
+from sourceseek.codegen.generate import numpy_function
+from sourceseek.codegen.interval import (
     Interval,
     ball,
     exact_ball,
     interval_function,
     working_precision,
 )
-from sourceseek.fields import FIELDS
+from sourceseek.numeric.certify import lower, upper
+from sourceseek.symbolic import symbols as S
+from sourceseek.symbolic.fields import FIELDS
 
 z1, z2 = S.z1, S.z2
 

@@ -7,8 +7,8 @@ import time
 
 import pytest
 
-from sourceseek.certify import CLAIMS, STATUSES
 from sourceseek.cli import main
+from sourceseek.numeric.certify import CLAIMS, STATUSES
 
 
 def check_json(capsys, *args):

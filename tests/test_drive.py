@@ -9,14 +9,14 @@ import sympy as sp
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sourceseek import drive as D
-from sourceseek import model
-from sourceseek import symbols as S
-from sourceseek.codegen import compile_closed_loop, numpy_function
-from sourceseek.errors import ParameterError
-from sourceseek.fields import get_field
-from sourceseek.params import NEXUS, NexusRobot
-from sourceseek.readings import Reading
+from sourceseek.codegen.generate import compile_closed_loop, numpy_function
+from sourceseek.core.errors import ParameterError
+from sourceseek.core.params import NEXUS, NexusRobot
+from sourceseek.core.readings import Reading
+from sourceseek.studies import drive as D
+from sourceseek.symbolic import model
+from sourceseek.symbolic import symbols as S
+from sourceseek.symbolic.fields import get_field
 
 GEO = {D.r: NEXUS.r, D.d_W: NEXUS.d_W, D.d_L: NEXUS.d_L}
 finite = st.floats(-5, 5, allow_nan=False, allow_infinity=False)

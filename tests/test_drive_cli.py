@@ -6,9 +6,9 @@ import math
 import pytest
 
 from sourceseek.cli import main
-from sourceseek.document import Figure, Num, Para, Table
-from sourceseek.paths import load_script
-from sourceseek.report import SectionContext
+from sourceseek.core.paths import load_script
+from sourceseek.report.build import SectionContext
+from sourceseek.report.document import Figure, Num, Para, Table
 
 
 def test_drive_json_contract(capsys):

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from sourceseek import api
-from sourceseek import drive as D
-from sourceseek import drive_loop as L
-from sourceseek.errors import ParameterError
-from sourceseek.readings import Reading
+from sourceseek.core.errors import ParameterError
+from sourceseek.core.readings import Reading
+from sourceseek.studies import drive as D
+from sourceseek.studies import drive_loop as L
 
 STEADY = Reading(washout_init="steady")
 
@@ -185,8 +185,8 @@ def test_drive_step_signals_match_the_symbolic_model_at_random_points(seed):
     """The staged CasADi sample map against SymPy evaluation of the same laws."""
     import sympy as sp
 
-    from sourceseek import model
-    from sourceseek import symbols as S
+    from sourceseek.symbolic import model
+    from sourceseek.symbolic import symbols as S
 
     rng = np.random.default_rng(seed)
     setup = _experiment(0.6)

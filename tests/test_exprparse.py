@@ -3,10 +3,10 @@ import sympy as sp
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sourceseek import symbols as S
-from sourceseek.errors import ExpressionError, UnknownNameError
-from sourceseek.exprparse import MAX_CHARS, parse_expression
-from sourceseek.fields import get_field
+from sourceseek.core.errors import ExpressionError, UnknownNameError
+from sourceseek.symbolic import symbols as S
+from sourceseek.symbolic.exprparse import MAX_CHARS, parse_expression
+from sourceseek.symbolic.fields import get_field
 
 
 def test_parses_the_papers_maps():

@@ -8,9 +8,9 @@ import sympy as sp
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sourceseek import symbols as S
-from sourceseek.errors import ParameterError
-from sourceseek.fan import (
+from sourceseek.core.errors import ParameterError
+from sourceseek.core.params import FAN_FIT, FanFit
+from sourceseek.studies.fan import (
     airflow_field,
     analyze_fan,
     fan_functions,
@@ -21,9 +21,9 @@ from sourceseek.fan import (
     v_of_d,
     v_of_R,
 )
-from sourceseek.fields import FIELDS
-from sourceseek.model import inner, v_theta
-from sourceseek.params import FAN_FIT, FanFit
+from sourceseek.symbolic import symbols as S
+from sourceseek.symbolic.fields import FIELDS
+from sourceseek.symbolic.model import inner, v_theta
 
 AN = analyze_fan()
 

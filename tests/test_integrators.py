@@ -13,10 +13,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sourceseek import codegen, integrators
 from sourceseek.api import resolve_setup
-from sourceseek.errors import IntegrationError, ParameterError
-from sourceseek.simulate import (
+from sourceseek.codegen import generate as codegen
+from sourceseek.core.errors import IntegrationError, ParameterError
+from sourceseek.numeric import integrators
+from sourceseek.numeric.simulate import (
     Batch,
     broadcast_members,
     error_in_tolerance_units,
@@ -274,9 +275,9 @@ def _run_isolated(code: str, env: dict) -> dict:
 
 _SNIPPET = """
 import json, warnings
-from sourceseek import codegen
+from sourceseek.codegen import generate as codegen
 from sourceseek.api import resolve_setup
-from sourceseek.simulate import integrate
+from sourceseek.numeric.simulate import integrate
 s = resolve_setup("gradient", "quadratic")
 with warnings.catch_warnings(record=True) as w:
     warnings.simplefilter("always")

@@ -11,13 +11,13 @@ from scipy.stats import kstest
 
 from sourceseek.api import simulate
 from sourceseek.cli import main
-from sourceseek.document import Bullets, Num, Para, Table
-from sourceseek.errors import ParameterError
-from sourceseek.lab import Region, controllers, initial_poses, monte_carlo, simulate_lab
-from sourceseek.paths import load_script
-from sourceseek.readings import Reading
-from sourceseek.report import SectionContext
-from sourceseek.sensors import SensorConfig
+from sourceseek.core.errors import ParameterError
+from sourceseek.core.paths import load_script
+from sourceseek.core.readings import Reading
+from sourceseek.numeric.sensors import SensorConfig
+from sourceseek.report.build import SectionContext
+from sourceseek.report.document import Bullets, Num, Para, Table
+from sourceseek.studies.lab import Region, controllers, initial_poses, monte_carlo, simulate_lab
 
 FNS = controllers()
 
@@ -105,7 +105,7 @@ def test_the_paper_as_printed_deadlocks_at_rest():
 
 def test_estimate_points_up_the_gradient_in_closed_loop_outside_the_ring():
     """Ideal chain in closed loop: +grad J outside the valley-ridge ring, -grad J inside."""
-    from sourceseek.fan import analyze_fan
+    from sourceseek.studies.fan import analyze_fan
 
     an = analyze_fan()
     valley = [c.d for c in an.active_critical if c.kind == "minimum"][0]

@@ -3,8 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from sourceseek.errors import ParameterError
-from sourceseek.metrics import final_distance, settling_time
+from sourceseek.core.errors import ParameterError
+from sourceseek.numeric.metrics import final_distance, settling_time
 
 
 def test_first_entry_and_settle_differ_on_an_overshoot():

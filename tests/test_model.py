@@ -2,10 +2,11 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from sourceseek import codegen, model
-from sourceseek import symbols as S
-from sourceseek.fields import FIELDS, get_field
-from sourceseek.readings import Reading
+from sourceseek.codegen import generate as codegen
+from sourceseek.core.readings import Reading
+from sourceseek.symbolic import model
+from sourceseek.symbolic import symbols as S
+from sourceseek.symbolic.fields import FIELDS, get_field
 
 z1, z2, th = S.z1, S.z2, S.theta
 

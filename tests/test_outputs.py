@@ -11,7 +11,7 @@ import sys
 
 import pytest
 
-from sourceseek.outputs import (
+from sourceseek.core.outputs import (
     REPORT_MARKER,
     OutputExistsError,
     check_output_file,
@@ -101,7 +101,7 @@ def test_figure_of_another_kind_is_refused_unless_forced(tmp_path):
 
 
 def test_reproduce_refuses_foreign_files_before_any_work(tmp_path):
-    from sourceseek.reproduce import get_figure
+    from sourceseek.studies.sec5 import get_figure
 
     (tmp_path / "figs").mkdir()
     stem = get_figure("grad_quadratic").stem

@@ -2,9 +2,8 @@ import math
 
 import pytest
 
-from sourceseek import symbols as S
-from sourceseek.errors import ParameterError, ReadingError, UnknownNameError
-from sourceseek.params import (
+from sourceseek.core.errors import ParameterError, ReadingError, UnknownNameError
+from sourceseek.core.params import (
     FAN_FIT,
     NEXUS,
     PARAMETER_SETS,
@@ -19,7 +18,8 @@ from sourceseek.params import (
     parse_number,
     parse_set_assignments,
 )
-from sourceseek.readings import Reading, parse_reading_assignments
+from sourceseek.core.readings import Reading, parse_reading_assignments
+from sourceseek.symbolic import symbols as S
 
 
 def test_paper_sets_by_name():
@@ -96,7 +96,7 @@ def test_set_assignments():
 
 
 def test_settable_names_are_glossary_symbols():
-    from sourceseek.params import SETTABLE
+    from sourceseek.core.params import SETTABLE
 
     assert SETTABLE == S.PARAMETER_NAMES
     for name in SETTABLE:

@@ -1,10 +1,10 @@
 import sympy as sp
 
-from sourceseek import symbols as S
 from sourceseek.api import prove
-from sourceseek.model import embedded_closed_loop, inner, perp
-from sourceseek.paths import load_script
-from sourceseek.readings import Reading
+from sourceseek.core.paths import load_script
+from sourceseek.core.readings import Reading
+from sourceseek.symbolic import symbols as S
+from sourceseek.symbolic.model import embedded_closed_loop, inner, perp
 
 prop1 = load_script("proofs", "prop1_gradient_ascent")
 
@@ -29,7 +29,7 @@ def test_V_dot_fails_when_the_law_has_the_wrong_sign():
     assert step.status == "failed"
     assert step.witness is not None and max(abs(r) for r in step.witness["residual"]) > 0
     # residual is exactly 2 k1 <grad J, v>^2 (the sign flipped)
-    from sourceseek.proof import plain
+    from sourceseek.symbolic.proof import plain
     Jx, Jy = sp.Symbol("J_z1", real=True), sp.Symbol("J_z2", real=True)
     assert sp.expand(step.residual - 2 * S.k1 * (Jx * S.z3 + Jy * S.z4) ** 2) == 0
     assert plain(g[0]) == Jx

@@ -1,5 +1,5 @@
 from sourceseek.api import prove
-from sourceseek.readings import Reading
+from sourceseek.core.readings import Reading
 
 
 def test_prop2_proof_checks_the_argument_and_rejects_the_averaging_step():
@@ -31,7 +31,7 @@ def test_prop2_under_dither_amplitude_a_has_no_corrected_model():
 
 
 def test_prop2_findings_name_a_cause_only_when_a_check_backs_it():
-    from sourceseek.proof import holds
+    from sourceseek.symbolic.proof import holds
 
     proof = prove("prop2", Reading(dither_amplitude="a"))
     st = proof.step("theta_avg_integrand")

@@ -8,7 +8,7 @@ import subprocess
 
 import pytest
 
-from sourceseek.report import build_report
+from sourceseek.report.build import build_report
 
 
 @pytest.fixture(scope="module")
@@ -119,7 +119,7 @@ _MATH_AND_PAPER_WORDING = [
 
 def _stray_numbers(blocks, section_results) -> list:
     """Numbers printed outside a Num that the section's own results do not hold."""
-    from sourceseek.document import NUM_MARKS, render_markdown
+    from sourceseek.report.document import NUM_MARKS, render_markdown
 
     leaves: list = []
     _numeric_leaves(section_results, leaves)
@@ -164,7 +164,7 @@ def test_no_number_in_the_prose_that_its_section_did_not_compute(quick_report):
 
 
 def test_the_stray_number_check_can_fail():
-    from sourceseek.document import Num, Para
+    from sourceseek.report.document import Num, Para
 
     blocks = [Para(["the order is ", Num("s.order", 0.9991, ".3g"), " with k2 = 20 and 3.14159"])]
     bad = _stray_numbers(blocks, {"order": 0.9991, "k2": 20.0})
@@ -208,7 +208,7 @@ def test_interrupted_report_leaves_the_previous_one(tmp_path, monkeypatch):
     out = tmp_path / "rep"
     build_report(out, quick=True, only=["model"], pdf=False)
     before = (out / "report.md").read_text()
-    import sourceseek.report as R
+    import sourceseek.report.build as R
 
     def boom(ctx):
         raise KeyboardInterrupt
@@ -235,13 +235,13 @@ def test_interrupted_report_leaves_the_previous_one(tmp_path, monkeypatch):
     ("100% & $5 #1", r"100\% \& \$5 \#1"),
 ])
 def test_latex_escape_sets_ascii_powers_as_superscripts(text, expected):
-    from sourceseek.document import latex_escape
+    from sourceseek.report.document import latex_escape
 
     assert latex_escape(text) == expected
 
 
 def test_settings_that_change_results_are_part_of_the_cache_key(monkeypatch, tmp_path):
-    from sourceseek import report as R
+    from sourceseek.report import build as R
 
     prov = next(p for p in R.discover_sections() if p.id == "prop1")
     ctx = R.SectionContext(out_dir=tmp_path, figures_dir=tmp_path, quick=True)

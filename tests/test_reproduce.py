@@ -6,12 +6,12 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sourceseek import reproduce as R
 from sourceseek.cli import main
-from sourceseek.document import Num
-from sourceseek.errors import ParameterError, UnknownNameError
-from sourceseek.paths import load_script
-from sourceseek.readings import Reading
+from sourceseek.core.errors import ParameterError, UnknownNameError
+from sourceseek.core.paths import load_script
+from sourceseek.core.readings import Reading
+from sourceseek.report.document import Num
+from sourceseek.studies import sec5 as R
 
 
 def test_reading_grid_has_every_reading_the_law_uses_paper_first():
@@ -220,7 +220,7 @@ def test_runs_are_shared_between_processes_through_the_memo_folder(tmp_path, mon
     first = R.run_many("gradient", "quadratic", ps, ics, Reading(), 5.0)
     assert len(list(tmp_path.glob("*.pkl"))) == 2
     R.clear_memo()
-    import sourceseek.sweep as sweep_mod
+    import sourceseek.numeric.sweep as sweep_mod
 
     def no_integration(*a, **k):
         raise AssertionError("integrated again")
@@ -231,9 +231,9 @@ def test_runs_are_shared_between_processes_through_the_memo_folder(tmp_path, mon
     assert [r.d_final for r in again] == [r.d_final for r in first]
     assert type(again[0].params) is type(first[0].params)
     # and a separate process reads the same runs without integrating
-    code = ("import sourceseek.sweep as s, sourceseek.simulate as m\n"
+    code = ("import sourceseek.numeric.sweep as s, sourceseek.numeric.simulate as m\n"
             "s.sweep = m.integrate = None\n"
-            "from sourceseek import reproduce as R\nfrom sourceseek.readings import Reading\n"
+            "from sourceseek.studies import sec5 as R\nfrom sourceseek.core.readings import Reading\n"
             "r = R.run_many('gradient', 'quadratic', R.parameter_set('grad_quadratic_a'), "
             f"{ics!r}, Reading(), 5.0)\nprint(repr([x.d_final for x in r]))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

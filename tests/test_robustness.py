@@ -17,9 +17,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from sourceseek.cli import _join_expression_values, build_parser
-from sourceseek.errors import ParameterError, ReadingError
-from sourceseek.params import parse_set_assignments
-from sourceseek.readings import parse_reading_assignments
+from sourceseek.core.errors import ParameterError, ReadingError
+from sourceseek.core.params import parse_set_assignments
+from sourceseek.core.readings import parse_reading_assignments
 
 
 def cli(*args, cwd, env=None, timeout=300):
@@ -186,7 +186,7 @@ def test_a_batch_reports_failed_members_and_keeps_the_others():
     import numpy as np
 
     from sourceseek.api import resolve_setup
-    from sourceseek.simulate import integrate_batch
+    from sourceseek.numeric.simulate import integrate_batch
 
     setup = resolve_setup("esc", "quadratic")
     ics = np.array([[-7.0, 6.0, 90.0], [6.0, 8.0, 30.0], [1.0, 1.0, 0.0]])
@@ -198,7 +198,7 @@ def test_a_batch_reports_failed_members_and_keeps_the_others():
 
 
 def test_a_certification_out_of_budget_is_undecided_never_holds():
-    from sourceseek.claims import check_field
+    from sourceseek.studies.claims import check_field
 
     field = "-z1**2 - z2**2 + 0.5*sin(z1)*sin(z2)"  # one critical point, found only by boxes
     claims = ["lasalle_only_source", "unique_critical_point"]

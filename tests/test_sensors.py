@@ -7,10 +7,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sourceseek.errors import ParameterError
-from sourceseek.fan import analyze_fan, fan_functions
-from sourceseek.lab import controllers
-from sourceseek.sensors import (
+from sourceseek.core.errors import ParameterError
+from sourceseek.numeric.sensors import (
     GradientEstimator,
     PrandtlIshlinskii,
     SensorArray,
@@ -21,6 +19,8 @@ from sourceseek.sensors import (
     normalized_direction,
     total_strength,
 )
+from sourceseek.studies.fan import analyze_fan, fan_functions
+from sourceseek.studies.lab import controllers
 
 FNS = controllers()
 FAN = fan_functions()

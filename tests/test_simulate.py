@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from sourceseek.api import resolve_setup, simulate
-from sourceseek.errors import IntegrationError, ParameterError
-from sourceseek.simulate import integrate
+from sourceseek.core.errors import IntegrationError, ParameterError
+from sourceseek.numeric.simulate import integrate
 
 QUAD_ICS = [(4, 3, 30), (-3, 3, 45), (-2, -4, 60), (3, -2, 90)]
 

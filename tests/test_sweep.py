@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from sourceseek.api import resolve_setup
-from sourceseek.errors import ParameterError
-from sourceseek.sweep import SchedulerError, add_scheduler_option, grid, sweep
+from sourceseek.core.errors import ParameterError
+from sourceseek.numeric.sweep import SchedulerError, add_scheduler_option, grid, sweep
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +73,7 @@ def test_only_dop853_goes_to_a_cluster(members):
 
 
 def test_local_sweep_is_integrate_batch(members):
-    from sourceseek.simulate import integrate_batch
+    from sourceseek.numeric.simulate import integrate_batch
 
     setup, ics, params = members
     a = sweep(setup.compiled, ics, params, 2.0, samples=21)

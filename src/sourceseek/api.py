@@ -15,12 +15,18 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from . import codegen, model
-from .errors import ParameterError
-from .fields import Field, get_field
-from .params import LAW_PARAMETERS, ParameterSet, default_parameter_set, get_parameter_set
-from .readings import Reading
-from .simulate import DEFAULT_ATOL, DEFAULT_RTOL, Trajectory, integrate
+from sourceseek.codegen import generate as codegen
+from sourceseek.core.errors import ParameterError
+from sourceseek.core.params import (
+    LAW_PARAMETERS,
+    ParameterSet,
+    default_parameter_set,
+    get_parameter_set,
+)
+from sourceseek.core.readings import Reading
+from sourceseek.numeric.simulate import DEFAULT_ATOL, DEFAULT_RTOL, Trajectory, integrate
+from sourceseek.symbolic import model
+from sourceseek.symbolic.fields import Field, get_field
 
 __all__ = ["Setup", "hypothesis_warnings", "prove", "resolve_setup", "simulate", "warnings_for"]
 
@@ -245,8 +251,8 @@ def prove(name: str, reading: Reading | Mapping[str, str] | None = None):
     -------
     Proof
     """
-    from .errors import UnknownNameError
-    from .paths import load_script
+    from sourceseek.core.errors import UnknownNameError
+    from sourceseek.core.paths import load_script
 
     scripts = {"prop1": "prop1_gradient_ascent", "prop2": "prop2_esc_averaging"}
     if name not in scripts:

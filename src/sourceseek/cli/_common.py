@@ -1,0 +1,184 @@
+"""Options and output helpers shared by the verbs."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from sourceseek.core.errors import ParameterError, SourceseekError
+from sourceseek.core.params import parse_number, parse_set_assignments
+from sourceseek.core.readings import parse_reading_assignments
+
+__all__ = [
+    "add_force_option",
+    "add_model_options",
+    "atomic_write",
+    "emit_json",
+    "model_options",
+    "number",
+    "positive_int",
+    "positive_number",
+    "warn",
+]
+
+
+def number(text: str) -> float:
+    """Argparse type: a finite decimal number."""
+    try:
+        return parse_number(text, "value")
+    except ParameterError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("value: ")) from None
+
+
+def positive_number(text: str) -> float:
+    """Argparse type: a finite number > 0."""
+    x = number(text)
+    if x <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be positive")
+    return x
+
+
+def positive_int(text: str) -> int:
+    """Argparse type: an integer >= 1."""
+    s = text.strip()
+    if not s.isdigit() or int(s) < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a positive integer")
+    return int(s)
+
+
+def add_model_options(p: argparse.ArgumentParser, *, params: bool = True) -> None:
+    """Add ``--params``, ``--set`` and ``--reading`` to a verb."""
+    if params:
+        p.add_argument("--params", metavar="NAME",
+                       help="a parameter set of the paper by name (default: the paper's set "
+                            "for the law and field)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a parameter (k1, k2, a, h, C_z1, C_z2, omega0, c1, c2, J_star, "
+                        "z1_star, z2_star); repeatable")
+    p.add_argument("--reading", action="append", default=[], metavar="KEY=VALUE",
+                   help="choose a reading of the text (grad_perp=section|minus90|plus90, "
+                        "dither_amplitude=a_omega0|a, washout_init=rest|steady); repeatable")
+
+
+def add_force_option(p: argparse.ArgumentParser) -> None:
+    """Add ``--force``: overwrite output files (or a report folder) of another kind."""
+    p.add_argument("--force", action="store_true",
+                   help="overwrite an existing output of another kind (by default sourceseek "
+                        "replaces only files and report folders it wrote, and refuses others)")
+
+
+def model_options(args: argparse.Namespace):
+    """Parse ``--set`` and ``--reading`` of `args`: returns (values, Reading)."""
+    return parse_set_assignments(args.set), parse_reading_assignments(args.reading)
+
+
+def _json_default(o):
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serializable: {type(o).__name__}")
+
+
+def _finite(obj):
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+#: Wall-clock measurements: left out of JSON output, so that the same command twice gives
+#: byte-identical JSON (timings are in the human-readable output and the report's appendix).
+TIMING_KEYS = frozenset({"wall_time_s", "time_s", "elapsed_s"})
+
+
+def _without_timings(obj):
+    if isinstance(obj, dict):
+        return {k: _without_timings(v) for k, v in obj.items() if k not in TIMING_KEYS}
+    if isinstance(obj, (list, tuple)):
+        return [_without_timings(v) for v in obj]
+    return obj
+
+
+def emit_json(obj) -> None:
+    """Print `obj` as JSON on standard output.
+
+    Non-finite floats become null and wall-clock timings (:data:`TIMING_KEYS`)
+    are left out, so that the output is byte-identical between runs.
+    """
+    sys.stdout.write(json.dumps(_finite(_without_timings(obj)), default=_json_default) + "\n")
+
+
+def warn(message: str) -> None:
+    """Print a one-line warning on standard error."""
+    sys.stderr.write(f"sourceseek: warning: {message}\n")
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def atomic_write(path: str | os.PathLike, data: str | bytes) -> None:
+    """Write `data` to `path` via a temporary file and a rename.
+
+    Raises
+    ------
+    SourceseekError
+        If the folder is missing or not writable, or the disk is full.
+    """
+    target = Path(path)
+    mode = "wb" if isinstance(data, bytes) else "w"
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent or ".")
+        with os.fdopen(fd, mode) as fh:
+            fh.write(data)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a user's file follows the umask
+        os.replace(tmp, target)
+    except OSError as exc:
+        try:
+            os.unlink(tmp)  # type: ignore[possibly-undefined]
+        except (OSError, UnboundLocalError):
+            pass
+        raise SourceseekError(f"cannot write {target}: {exc.strerror or exc}") from None
+
+
+def write_figure(fig, *paths: str | os.PathLike, force: bool = False) -> None:
+    """Write `fig` to each of `paths` atomically, then close it.
+
+    Each file is rendered in the format its suffix names, with a tight bounding box.
+    Before anything is written, every path is checked by
+    :func:`sourceseek.core.outputs.check_output_files`.
+
+    Raises
+    ------
+    SourceseekError
+        As :func:`atomic_write`; :class:`~sourceseek.core.outputs.OutputExistsError` when a
+        path holds a file of another kind (unless `force`).
+    """
+    import io
+
+    import matplotlib.pyplot as plt
+
+    from sourceseek.core.outputs import check_output_files
+
+    try:
+        check_output_files(paths, force=force)
+        for path in paths:
+            buf = io.BytesIO()
+            fig.savefig(buf, format=str(path).rsplit(".", 1)[-1].lower(), dpi=150,
+                        bbox_inches="tight")
+            atomic_write(path, buf.getvalue())
+    finally:
+        plt.close(fig)

@@ -1,0 +1,82 @@
+"""Measure the averaging error of the ESC loop against the dither frequency.
+
+For each omega0 the full closed loop (with the washout state) and two averaged
+models are integrated from the same initial condition: the paper's averaged
+system (Appendix, as printed) and the corrected, phase-locked averaged model.
+The error is e(omega0) = max over t in [0, T] of ||zbar(t) - zhat(t)||, with
+zbar the one-period moving average of the position; the order p of
+e ~ omega0^(-p) is fitted for both models.
+"""
+
+from __future__ import annotations
+
+from sourceseek.cli._common import (
+    add_force_option,
+    add_model_options,
+    emit_json,
+    model_options,
+    number,
+    positive_number,
+    warn,
+    write_figure,
+)
+from sourceseek.core.errors import ParameterError
+from sourceseek.core.outputs import check_output_file
+from sourceseek.studies.averaging_error import DEFAULT_OMEGA0, averaging_error_sweep
+
+NAME = "averaging"
+HELP = "averaging error of the ESC loop vs omega0: paper's and corrected averaged models"
+ORDER = 40
+
+
+def add_arguments(p):
+    """Options of ``sourceseek averaging``."""
+    p.add_argument("--field", default="quadratic", metavar="NAME_OR_EXPR",
+                   help="potential (default: the quadratic map of Sec. V)")
+    p.add_argument("--ic", nargs=3, type=number, default=[-7.0, 6.0, 90.0],
+                   metavar=("Z1", "Z2", "THETA_DEG"),
+                   help="initial condition (default: -7 6 90, the first of Sec. V)")
+    add_model_options(p)
+    p.add_argument("--omega0", nargs="+", type=positive_number, metavar="W",
+                   help="dither frequencies [rad/s] (default: 8 log-spaced from 3 to 300)")
+    p.add_argument("--T", type=positive_number, default=30.0, metavar="SECONDS",
+                   help="horizon of the comparison [s] (default 30)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--plot", metavar="FILE", help="save the log-log plot of e vs omega0")
+    add_force_option(p)
+
+
+def run(args) -> int:
+    """Run the sweep."""
+    values, reading = model_options(args)
+    if "omega0" in values:
+        raise ParameterError("use --omega0 W ... for the dither frequencies, not --set omega0")
+    if args.plot and not args.plot.lower().endswith((".png", ".pdf", ".svg")):
+        raise ParameterError(f"--plot {args.plot!r}: the file must end in .png, .pdf or .svg")
+    if args.plot:
+        check_output_file(args.plot, force=args.force)
+    res = averaging_error_sweep(args.field, tuple(args.ic), omega0=args.omega0 or DEFAULT_OMEGA0,
+                                T=args.T, params=args.params, set_values=values, reading=reading)
+    for n in res.notes:
+        warn(n)
+    if args.plot:
+        from sourceseek.report.plots import averaging_error_figure
+
+        write_figure(averaging_error_figure(res), args.plot, force=args.force)
+    if args.json:
+        emit_json({**res.to_dict(), "warnings": list(res.notes)})
+    else:
+        print(res.definition)
+        print(f"reading {res.reading}; field {res.field}; ic {res.ic}; T = {res.T:g} s")
+        print(f"{'omega0':>10} {'e_paper [m]':>14} {'e_corrected [m]':>16} {'solver [m]':>11}")
+        for i, w in enumerate(res.omega0):
+            def f(x):
+                return "failed" if x is None else f"{x:.4g}"
+            print(f"{w:>10.4g} {f(res.error_paper[i]):>14} {f(res.error_corrected[i]):>16} "
+                  f"{f(res.solver_error[i]):>11}")
+        print(f"paper's averaged system: {res.verdict_paper}")
+        print(f"corrected model: {res.verdict_corrected}")
+        for i, msg in enumerate(res.failures):
+            if msg:
+                print(f"omega0 = {res.omega0[i]:g}: {msg}")
+    return 0

@@ -1,0 +1,102 @@
+"""Certify the hypotheses and the Lyapunov/LaSalle claims of the propositions for a field.
+
+Checks dV/dt <= 0 (Proposition 1 loop, every heading), the LaSalle step (only
+the maximizers can hold <grad J, v> = 0 for all time), a negative definite
+Hessian, radial unboundedness of -J, a unique critical point, and the
+quadratic form of Proposition 2 (eq:quadratic_J). ``--method interval``
+proves (``holds``) or refutes (``fails``, with a witness confirmed in
+256-bit interval arithmetic) or says ``undecided`` when its box budget runs
+out; ``--method grid`` only looks for counterexamples and never proves
+(``no_violation_found`` at best). The exit status is 0 whatever the verdicts,
+2 on bad input.
+
+Default region: [-5, 5] x [-5, 5]; for the fan field of Sec. VI the same box
+minus its inactive disk d < 0.5 m. Region endpoints given in decimal are
+rounded outward to binary floats, so the certified box contains the one given.
+"""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+from sourceseek.cli._common import emit_json, number, positive_int
+from sourceseek.core.readings import parse_reading_assignments
+from sourceseek.numeric.certify import CLAIMS, METHODS
+from sourceseek.studies.claims import check_field, make_region
+from sourceseek.symbolic.fields import get_field
+
+NAME = "check"
+HELP = "certify V-dot <= 0, the LaSalle conditions and the propositions' hypotheses for a field"
+ORDER = 30
+
+
+def _decimal(text: str) -> Fraction:
+    """Argparse type: a finite decimal number, kept exact."""
+    number(text)  # validates (finite, decimal)
+    return Fraction(text.strip())
+
+
+def _outward(lo: Fraction, hi: Fraction) -> tuple[float, float]:
+    a, b = float(lo), float(hi)
+    if Fraction(a) > lo:
+        a = math.nextafter(a, -math.inf)
+    if Fraction(b) < hi:
+        b = math.nextafter(b, math.inf)
+    return a, b
+
+
+def add_arguments(p):
+    """Options of ``sourceseek check``."""
+    p.add_argument("--field", required=True, metavar="NAME_OR_EXPR",
+                   help="a field of the paper (quadratic, quadratic_general, cubic_valley, "
+                        "parabolic_valley, fan) or an expression in z1, z2")
+    p.add_argument("--region", nargs=4, type=_decimal, metavar=("Z1MIN", "Z1MAX", "Z2MIN", "Z2MAX"),
+                   help="the box [m] (default -5 5 -5 5; the fan's disk d < 0.5 m is always "
+                        "excluded)")
+    p.add_argument("--method", choices=list(METHODS), default="interval",
+                   help="interval (proves or refutes; default) or grid (only refutes)")
+    p.add_argument("--max-boxes", type=positive_int, default=20000, metavar="N",
+                   help="interval budget per check (default 20000)")
+    p.add_argument("--grid-points", type=positive_int, default=101, metavar="N",
+                   help="grid points per axis for --method grid (default 101)")
+    p.add_argument("--reading", action="append", default=[], metavar="KEY=VALUE",
+                   help="a reading of the text (grad_perp=minus90|plus90 changes the sign of "
+                        "rho in the LaSalle step, not the verdicts)")
+    p.add_argument("--json", action="store_true", help="print the verdicts as JSON")
+
+
+def run(args) -> int:
+    """Run the checks and print them."""
+    from sourceseek.core.errors import ParameterError
+
+    fld = get_field(args.field)
+    region = None
+    if args.region is not None:
+        r = args.region
+        if not r[0] < r[1] or not r[2] < r[3]:
+            raise ParameterError("region: need Z1MIN < Z1MAX and Z2MIN < Z2MAX")
+        region = make_region(fld, (*_outward(r[0], r[1]), *_outward(r[2], r[3])))
+    if args.grid_points < 3:
+        raise ParameterError("--grid-points must be at least 3")
+    res = check_field(fld, region, args.method, max_boxes=args.max_boxes,
+                      grid_n=args.grid_points, reading=parse_reading_assignments(args.reading))
+    d = res.as_dict()
+    if args.json:
+        emit_json(d)
+        return 0
+    print(f"field {d['field']}: J = {d['expression']}")
+    print(f"region {res.region.describe()}, method {res.method}")
+    for name, c in d["checks"].items():
+        tag = "" if name in CLAIMS else "  (Prop. 2)"
+        margin = "" if c["margin"] is None else f"  margin {c['margin']:.6g}"
+        print(f"  {c['status']:>18}  {name}{tag}{margin}")
+        print(f"                      {c['detail']}")
+        if c["witness"] is not None:
+            w = c["witness"]
+            coords = ", ".join(f"{k} = {w[k]:.6g}" for k in ("z1", "z2", "theta", "t", "phi")
+                               if isinstance(w.get(k), (int, float)))
+            print(f"                      witness: {coords}")
+    print(f"({res.time_s:.2f} s)")
+    return 0
+

@@ -1,0 +1,588 @@
+"""The only bridge from SymPy to numbers.
+
+Every numeric function of the toolkit is generated here from the symbolic
+model of :mod:`sourceseek.symbolic.model`: NumPy functions (``lambdify``) for grids and
+plots, CasADi SX expressions and ``Function`` objects (named inputs and
+outputs) for integration, and C source compiled with the system C compiler
+(cached on disk under :func:`sourceseek.core.paths.cache_dir`, keyed by the source
+and the compiler options). A right-hand side written by hand beside the
+symbolic one would drift from it; none exists.
+
+The structure of the right-hand side that a fast integrator can exploit is read
+here from the symbolic form, once: which states enter only through their sine
+and cosine (angles, 2 pi-periodic), and whether time enters only through a
+dither ``sin(w t), cos(w t)`` of one frequency. :class:`CompiledLoop` carries a
+right-hand side ``f_trig`` that takes those sines and cosines as inputs, so a
+stepper can supply them by rotation instead of by calls to ``sin`` and ``cos``.
+
+The SymPy-to-CasADi translation walks the expression tree after common
+subexpression elimination; it never goes through strings.
+
+References
+----------
+.. [1] T. Li, B. Jayawardhana, A. M. Kamat, A. G. P. Kottapalli, "Source Seeking
+   Control of Unicycle Robots with 3D-printed Flexible Piezoresistive Sensors".
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import warnings
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+
+import casadi as ca
+import numpy as np
+import sympy as sp
+
+from sourceseek.core.errors import ParameterError
+from sourceseek.symbolic import symbols as S
+from sourceseek.symbolic.model import THETA0, Z10, Z20, ClosedLoop
+
+__all__ = [
+    "C_FLAGS",
+    "CompiledLoop",
+    "CompilerWarning",
+    "build_shared_library",
+    "c_source",
+    "compile_closed_loop",
+    "compiled_function",
+    "find_c_compiler",
+    "loop_key",
+    "numpy_function",
+    "to_casadi",
+    "trig_structure",
+]
+
+_UNARY: dict[type, Callable[[ca.SX], ca.SX]] = {
+    sp.sin: ca.sin,
+    sp.cos: ca.cos,
+    sp.tan: ca.tan,
+    sp.exp: ca.exp,
+    sp.log: ca.log,
+    sp.sinh: ca.sinh,
+    sp.cosh: ca.cosh,
+    sp.tanh: ca.tanh,
+    sp.atan: ca.atan,
+    sp.asin: ca.asin,
+    sp.acos: ca.acos,
+    sp.Abs: ca.fabs,
+    sp.sign: ca.sign,
+}
+
+
+def _convert(expr: sp.Expr, env: dict[sp.Basic, ca.SX]) -> ca.SX:
+    """Translate one SymPy expression to CasADi, memoizing sub-trees in `env`."""
+    if expr in env:
+        return env[expr]
+    if expr.is_Number:
+        if expr.is_Rational:
+            out = ca.SX(float(expr.p) / float(expr.q))
+        else:
+            out = ca.SX(float(expr))
+    elif expr is sp.pi:
+        out = ca.SX(math.pi)
+    elif expr is sp.E:
+        out = ca.SX(math.e)
+    elif expr.is_Symbol:
+        raise KeyError(f"no numeric value for symbol {expr}")
+    elif isinstance(expr, sp.Add):
+        args = [_convert(x, env) for x in expr.args]
+        out = args[0]
+        for x in args[1:]:
+            out = out + x
+    elif isinstance(expr, sp.Mul):
+        args = [_convert(x, env) for x in expr.args]
+        out = args[0]
+        for x in args[1:]:
+            out = out * x
+    elif isinstance(expr, sp.Pow):
+        base = _convert(expr.base, env)
+        ex = expr.exp
+        if ex == sp.Rational(1, 2):
+            out = ca.sqrt(base)
+        elif ex == -sp.Rational(1, 2):
+            out = 1 / ca.sqrt(base)
+        elif ex.is_Integer and abs(int(ex)) <= 64:
+            n = int(ex)
+            out = ca.constpow(base, abs(n)) if abs(n) > 1 else base
+            if n < 0:
+                out = 1 / out
+            if n == 0:
+                out = ca.SX(1.0)
+        elif ex.is_number:
+            out = ca.power(base, float(ex))
+        else:
+            out = ca.power(base, _convert(ex, env))
+    elif type(expr) in _UNARY:
+        out = _UNARY[type(expr)](_convert(expr.args[0], env))
+    elif isinstance(expr, sp.atan2):
+        out = ca.atan2(_convert(expr.args[0], env), _convert(expr.args[1], env))
+    else:
+        raise TypeError(f"cannot translate {type(expr).__name__} to CasADi: {expr}")
+    env[expr] = out
+    return out
+
+
+def to_casadi(
+    exprs: Sequence[sp.Expr], bindings: Mapping[sp.Symbol, ca.SX], *, cse: bool = True
+) -> list[ca.SX]:
+    """Translate SymPy expressions into CasADi SX expressions.
+
+    Parameters
+    ----------
+    exprs : sequence of sympy.Expr
+        Expressions to translate.
+    bindings : mapping of sympy.Symbol to casadi.SX
+        The CasADi value of every free symbol.
+    cse : bool
+        Eliminate common subexpressions first (default True).
+
+    Returns
+    -------
+    list of casadi.SX
+        One scalar SX per expression.
+    """
+    env: dict[sp.Basic, ca.SX] = {k: v for k, v in bindings.items()}
+    if cse:
+        reps, reduced = sp.cse(list(exprs), optimizations="basic")
+        for sym, sub in reps:
+            env[sym] = _convert(sub, env)
+        return [_convert(x, env) for x in reduced]
+    return [_convert(sp.Integer(x) if isinstance(x, int) else x, env) for x in exprs]
+
+
+def numpy_function(exprs: Sequence[sp.Expr] | sp.Expr, args: Sequence[sp.Symbol]) -> Callable:
+    """A vectorized NumPy function of `args` computing `exprs`.
+
+    Parameters
+    ----------
+    exprs : sympy.Expr or sequence of sympy.Expr
+        What to compute.
+    args : sequence of sympy.Symbol
+        Positional arguments of the generated function, in order.
+
+    Returns
+    -------
+    callable
+        ``f(*arrays)``; broadcasts like NumPy. Its ``__doc__`` lists the
+        argument order.
+    """
+    fn = sp.lambdify(list(args), exprs, modules="numpy", cse=True)
+    fn.__doc__ = f"Generated from SymPy; arguments ({', '.join(str(a) for a in args)})."
+    return fn
+
+
+def loop_key(loop: ClosedLoop) -> tuple:
+    """A hashable key identifying `loop` (law, field, reading, equations)."""
+    fld = loop.field
+    fkey = None if fld is None else (fld.name, sp.srepr(fld.J))
+    return (loop.name, loop.law, fkey, tuple(sorted(loop.reading.as_dict().items())),
+            sp.srepr(loop.rhs_matrix))
+
+
+@dataclass(frozen=True)
+class CompiledLoop:
+    """A closed loop turned into CasADi objects, ready to integrate.
+
+    Attributes
+    ----------
+    name, law : str
+        As in :class:`~sourceseek.symbolic.model.ClosedLoop`.
+    state_names : tuple of str
+        State order of ``x``.
+    parameter_names : tuple of str
+        Order of the parameter vector ``p``.
+    parameter_defaults : mapping of str to float
+        Values of the field parameters (they can be overridden).
+    time_dependent : bool
+        Whether the right-hand side depends on t explicitly.
+    x, p, t : casadi.SX
+        Symbolic state (n,), parameters (m,), time (1,).
+    ode : casadi.SX
+        Right-hand side in terms of x, p, t, shape (n,).
+    f : casadi.Function
+        ``f(t, x, p) -> xdot``, inputs and outputs named.
+    x0 : casadi.Function
+        ``x0(ic, p) -> x`` with ``ic = (z1_0, z2_0, theta_0)``.
+    signals : casadi.Function
+        ``signals(t, x, p) -> (name...)``, one output per named signal.
+    field_name : str
+        Name of the field.
+    reading : mapping of str to str
+        The reading used.
+    guards : casadi.Function or None
+        ``guards(x, p) -> g`` (one entry per singular factor of the field,
+        see :meth:`~sourceseek.symbolic.fields.Field.domain_guards`).
+    guard_kinds : tuple of str
+        ``"nonzero"`` or ``"positive"`` per guard.
+    angle_states : tuple of int
+        Indices of the states that enter the right-hand side only through
+        their sine and cosine (so f is 2 pi-periodic in each of them).
+    f_trig : casadi.Function or None
+        ``f_trig(t, x, p, trig) -> xdot``, the right-hand side with the sines
+        and cosines as inputs: ``trig = (sin x_a, cos x_a for a in
+        angle_states, then sin(w t), cos(w t) when there is a dither)``,
+        shape (2 (len(angle_states) + dither),). None when there is nothing to
+        take out.
+    dither_frequency : casadi.Function or None
+        ``dither_frequency(p) -> w`` [rad/s] when t enters f only through
+        ``sin(w t)`` and ``cos(w t)`` of one frequency w; None otherwise.
+    """
+
+    name: str
+    law: str
+    state_names: tuple[str, ...]
+    parameter_names: tuple[str, ...]
+    parameter_defaults: Mapping[str, float]
+    time_dependent: bool
+    x: ca.SX
+    p: ca.SX
+    t: ca.SX
+    ode: ca.SX
+    f: ca.Function
+    x0: ca.Function
+    signals: ca.Function
+    field_name: str
+    reading: Mapping[str, str] = field(default_factory=dict)
+    guards: ca.Function | None = None
+    guard_kinds: tuple[str, ...] = ()
+    angle_states: tuple[int, ...] = ()
+    f_trig: ca.Function | None = None
+    dither_frequency: ca.Function | None = None
+
+    def parameter_vector(self, values: Mapping[str, float]) -> np.ndarray:
+        """The parameter vector ``p`` for `values`, in :attr:`parameter_names` order.
+
+        Parameters
+        ----------
+        values : mapping of str to float
+            Parameter values by name; field parameters default to
+            :attr:`parameter_defaults`. Extra names are ignored.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (m,).
+
+        Raises
+        ------
+        ParameterError
+            If a parameter has no value.
+        """
+        out = []
+        for name in self.parameter_names:
+            if name in values:
+                out.append(float(values[name]))
+            elif name in self.parameter_defaults:
+                out.append(float(self.parameter_defaults[name]))
+            else:
+                raise ParameterError(f"no value for parameter {name!r}")
+        return np.asarray(out, dtype=float)
+
+    def initial_state(self, ic: Iterable[float], p: np.ndarray) -> np.ndarray:
+        """The state at t = 0 for ``ic = (z1_0, z2_0, theta_0 [rad])``, shape (n,)."""
+        return np.asarray(self.x0(np.asarray(list(ic), dtype=float), p)).ravel()
+
+    def rhs(self, t: float, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Evaluate the right-hand side at one point, shape (n,)."""
+        return np.asarray(self.f(t, x, p)).ravel()
+
+
+_CACHE: dict[tuple, CompiledLoop] = {}
+
+
+def compile_closed_loop(loop: ClosedLoop) -> CompiledLoop:
+    """Generate the CasADi form of `loop` (cached by :func:`loop_key`).
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        A closed loop with a concrete field (not the undefined J).
+
+    Returns
+    -------
+    CompiledLoop
+    """
+    key = loop_key(loop)
+    if key in _CACHE:
+        return _CACHE[key]
+    if loop.field is None:
+        raise ValueError("a closed loop with the undefined potential J cannot be compiled")
+    n, m = len(loop.states), len(loop.parameters)
+    x = ca.SX.sym("x", n)
+    p = ca.SX.sym("p", m)
+    t = ca.SX.sym("t")
+    ic = ca.SX.sym("ic", 3)
+    bind: dict[sp.Symbol, ca.SX] = {s: x[i] for i, s in enumerate(loop.states)}
+    bind.update({s: p[i] for i, s in enumerate(loop.parameters)})
+    bind[S.t] = t
+    ode = ca.vertcat(*to_casadi(loop.rhs, bind))
+    f = ca.Function("f", [t, x, p], [ode], ["t", "x", "p"], ["xdot"])
+    bind0 = {s: p[i] for i, s in enumerate(loop.parameters)}
+    bind0.update({Z10: ic[0], Z20: ic[1], THETA0: ic[2]})
+    x0 = ca.Function("x0", [ic, p], [ca.vertcat(*to_casadi(loop.initial_state, bind0))],
+                     ["ic", "p"], ["x0"])
+    names = list(loop.signals)
+    sig = to_casadi([loop.signals[k] for k in names], bind)
+    signals = ca.Function("signals", [t, x, p], sig, ["t", "x", "p"], names)
+    defaults = {s.name: float(v) for s, v in loop.field.parameters.items()}
+    gl = loop.field.domain_guards()
+    guards = None
+    if gl:
+        guards = ca.Function("guards", [x, p], [ca.vertcat(*to_casadi([g for g, _ in gl], bind))],
+                             ["x", "p"], ["g"])
+    try:
+        angles, dither, trig_map = trig_structure(loop)
+    except Exception:  # noqa: BLE001 - the structure only speeds integration up
+        angles, dither, trig_map = (), None, {}
+    f_trig = dither_frequency = None
+    if trig_map:
+        trig = ca.SX.sym("trig", len(trig_map))
+        bind_t = dict(bind)
+        bind_t.update({d: trig[i] for i, d in enumerate(trig_map.values())})
+        reduced = [e.xreplace(trig_map) for e in loop.rhs]
+        f_trig = ca.Function("f_trig", [t, x, p, trig],
+                             [ca.vertcat(*to_casadi(reduced, bind_t))],
+                             ["t", "x", "p", "trig"], ["xdot"])
+    if dither is not None:
+        dither_frequency = ca.Function("dither_frequency", [p], to_casadi([dither], bind0),
+                                       ["p"], ["w"])
+    out = CompiledLoop(
+        name=loop.name,
+        law=loop.law,
+        state_names=loop.state_names,
+        parameter_names=loop.parameter_names,
+        parameter_defaults=MappingProxyType(defaults),
+        time_dependent=loop.time is not None,
+        x=x,
+        p=p,
+        t=t,
+        ode=ode,
+        f=f,
+        x0=x0,
+        signals=signals,
+        field_name=loop.field.name,
+        reading=MappingProxyType(loop.reading.as_dict()),
+        guards=guards,
+        guard_kinds=tuple(k for _, k in gl),
+        angle_states=angles,
+        f_trig=f_trig,
+        dither_frequency=dither_frequency,
+    )
+    _CACHE[key] = out
+    return out
+
+
+def trig_structure(loop: ClosedLoop) -> tuple[tuple[int, ...], sp.Expr | None, dict]:
+    """Find the angles and the dither of `loop`'s right-hand side.
+
+    A state s is an *angle* when every occurrence of s in the right-hand side
+    is inside ``sin(s)`` or ``cos(s)`` (then f is 2 pi-periodic in s and an
+    integrator may keep s bounded). Time enters through a *dither* of
+    frequency w when every occurrence of t is inside ``sin(w t)`` or
+    ``cos(w t)`` with one w free of t.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        The closed loop.
+
+    Returns
+    -------
+    angles : tuple of int
+        Indices of the angle states.
+    dither : sympy.Expr or None
+        The dither frequency w (in the parameters), or None.
+    trig_map : dict
+        ``{sin(s): d, cos(s): d', ...}``, the atoms to replace by inputs, in
+        the order of the ``trig`` input of :attr:`CompiledLoop.f_trig`.
+    """
+    rhs = list(loop.rhs)
+    trig_map: dict[sp.Expr, sp.Symbol] = {}
+    angles: list[int] = []
+    for i, s in enumerate(loop.states):
+        rep = {sp.sin(s): sp.Dummy(f"sin_{s}"), sp.cos(s): sp.Dummy(f"cos_{s}")}
+        if not any(e.has(s) for e in rhs):
+            continue
+        if not any(e.xreplace(rep).has(s) for e in rhs):
+            angles.append(i)
+            trig_map.update(rep)
+    dither = None
+    tm = loop.time
+    if tm is not None and any(e.has(tm) for e in rhs):
+        args = {a.args[0] for e in rhs for a in e.atoms(sp.sin, sp.cos) if a.args[0].has(tm)}
+        if len(args) == 1:
+            arg = next(iter(args))
+            w = sp.cancel(arg / tm)
+            rep = {sp.sin(arg): sp.Dummy("sin_wt"), sp.cos(arg): sp.Dummy("cos_wt")}
+            if not w.has(tm) and not any(e.xreplace(trig_map).xreplace(rep).has(tm)
+                                         for e in rhs):
+                dither = w
+                trig_map.update(rep)
+    return tuple(angles), dither, trig_map
+
+
+# --------------------------------------------------------------------------
+# C code: generation, compilation with the system compiler, cache on disk
+# --------------------------------------------------------------------------
+
+#: Options of every compilation (part of the cache key). No ``-ffast-math``:
+#: the compiled code rounds as the interpreted one does, so results do not
+#: depend on the optimizer's licence to reorder.
+C_FLAGS: tuple[str, ...] = ("-O3", "-fPIC", "-shared", "-fno-math-errno")
+
+
+class CompilerWarning(UserWarning):
+    """No C compiler: the slower interpreted CasADi path is used."""
+
+
+def find_c_compiler() -> str | None:
+    """The C compiler to use, or None.
+
+    ``$SOURCESEEK_CC`` when set (``none`` or a missing program: no compiler,
+    which forces the interpreted fallback), else ``$CC``, else ``cc`` or
+    ``gcc`` on the ``PATH``.
+
+    Returns
+    -------
+    str or None
+        Absolute path of the compiler.
+    """
+    forced = os.environ.get("SOURCESEEK_CC")
+    if forced is not None:
+        return None if forced.strip().lower() in ("", "none") else shutil.which(forced)
+    for cand in (os.environ.get("CC"), "cc", "gcc"):
+        if cand:
+            found = shutil.which(cand)
+            if found:
+                return found
+    return None
+
+
+def c_source(functions: Sequence[ca.Function], *, prefix: str = "ss_") -> str:
+    """C source of CasADi `functions` (one translation unit, no header).
+
+    Parameters
+    ----------
+    functions : sequence of casadi.Function
+        SX functions; each is exported under its own name.
+    prefix : str
+        Prefix of the internal symbols.
+
+    Returns
+    -------
+    str
+    """
+    cg = ca.CodeGenerator(f"{prefix}gen.c", {"with_header": False, "casadi_real": "double",
+                                             "casadi_int": "long long int", "prefix": prefix})
+    for f in functions:
+        cg.add(f)
+    return cg.dump()
+
+
+def _compiler_identity(cc: str) -> str:
+    st = os.stat(cc)
+    return f"{os.path.realpath(cc)}:{st.st_size}:{int(st.st_mtime)}"
+
+
+#: How many times this process ran the C compiler (tests: a warm cache compiles nothing).
+COMPILATIONS = {"count": 0}
+
+
+def build_shared_library(source: str, name: str, *, flags: Sequence[str] = C_FLAGS,
+                         libs: Sequence[str] = ("-lm",)) -> tuple[Path, bool]:
+    """Compile `source` into a shared library, once: the result is cached on disk.
+
+    The cache key is a SHA-256 of the source, the compiler (path, size,
+    date), the options and the platform; the library lives in
+    ``cache_dir()/compiled/``. Concurrent builds are safe (compile to a
+    temporary name, then rename).
+
+    Parameters
+    ----------
+    source : str
+        C source.
+    name : str
+        Stem of the library's file name.
+    flags, libs : sequence of str
+        Compiler options and libraries.
+
+    Returns
+    -------
+    path : pathlib.Path
+        The shared library.
+    built : bool
+        Whether it was compiled now (False: found in the cache).
+
+    Raises
+    ------
+    RuntimeError
+        When there is no C compiler or compilation fails (with the
+        compiler's message).
+    """
+    from sourceseek.core.paths import cache_dir
+
+    cc = find_c_compiler()
+    if cc is None:
+        raise RuntimeError("no C compiler found (set $CC or install gcc)")
+    ident = "\0".join([source, _compiler_identity(cc), *flags, *libs, platform.machine(),
+                       platform.system(), getattr(ca, "__version__", "")])
+    key = hashlib.sha256(ident.encode()).hexdigest()[:20]
+    folder = cache_dir() / "compiled"
+    lib = folder / f"{name}-{key}.so"
+    if lib.is_file():
+        return lib, False
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+        src = Path(tmp) / f"{name}.c"
+        src.write_text(source)
+        out = Path(tmp) / f"{name}.so"
+        proc = subprocess.run([cc, *flags, "-o", str(out), str(src), *libs],
+                              capture_output=True, text=True, check=False)
+        COMPILATIONS["count"] += 1
+        if proc.returncode != 0:
+            raise RuntimeError(f"C compilation of {name} failed: {proc.stderr.strip()[:2000]}")
+        os.replace(out, lib)
+        (folder / f"{name}-{key}.c").write_text(source)
+    return lib, True
+
+
+_FUNCTION_CACHE: dict[str, ca.Function] = {}
+
+
+def compiled_function(f: ca.Function, *, flags: Sequence[str] = C_FLAGS) -> ca.Function:
+    """`f` compiled to machine code (cached on disk), or `f` itself without a compiler.
+
+    Parameters
+    ----------
+    f : casadi.Function
+        An SX (or MX) function that CasADi can generate C code for.
+    flags : sequence of str
+        Compiler options.
+
+    Returns
+    -------
+    casadi.Function
+        Same inputs and outputs; an ``external`` function loaded from the
+        cached shared library. Without a C compiler, `f` (interpreted) after a
+        :class:`CompilerWarning`.
+    """
+    if find_c_compiler() is None:
+        warnings.warn(f"no C compiler found: {f.name()} runs interpreted (slower); "
+                      "install gcc or set $CC", CompilerWarning, stacklevel=2)
+        return f
+    source = c_source([f])
+    key = hashlib.sha256((source + "\0".join(flags)).encode()).hexdigest()
+    if key not in _FUNCTION_CACHE:
+        lib, _ = build_shared_library(source, f"ss_{f.name()}", flags=flags)
+        _FUNCTION_CACHE[key] = ca.external(f.name(), str(lib))
+    return _FUNCTION_CACHE[key]

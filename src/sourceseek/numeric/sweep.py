@@ -1,0 +1,306 @@
+"""Sweeps: many initial conditions, gains or dither frequencies, locally or on Dask.
+
+One function, :func:`sweep`, runs a batch of members of one closed loop (each
+member an initial condition and a parameter set). Without a scheduler it runs
+in-process on the compiled integrator, using every core. Given
+``scheduler="tcp://host:port"`` it splits the batch into chunks of compiled-
+batch size and runs each chunk as one task on a Dask distributed cluster; the
+workers receive the generated C source of the integrator (plain data), compile
+it once into their own cache and load it. Members are integrated independently
+by the same code, so the results do not depend on where or in which chunks they
+ran: a cluster run equals the local run exactly (on workers with the same
+compiler and architecture).
+
+Pointing at a real cluster: start a scheduler (``dask scheduler``) and workers
+(``dask worker tcp://host:8786 --nthreads 1`` per core, in an environment
+where ``sourceseek`` is installed and a C compiler is on the ``PATH``), then
+pass ``scheduler="tcp://host:8786"`` (CLI: ``--scheduler``, or set
+``$SOURCESEEK_SCHEDULER``).
+
+References
+----------
+.. [1] T. Li, B. Jayawardhana, A. M. Kamat, A. G. P. Kottapalli, "Source Seeking
+   Control of Unicycle Robots with 3D-printed Flexible Piezoresistive Sensors".
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from collections.abc import Mapping, Sequence
+from types import MappingProxyType
+
+import numpy as np
+
+from sourceseek.core.errors import ParameterError, SourceseekError
+from sourceseek.core.params import check_positive
+from sourceseek.numeric.simulate import (
+    DEFAULT_ATOL,
+    DEFAULT_RTOL,
+    ERROR_ESTIMATE_FACTOR,
+    METHODS,
+    Batch,
+    broadcast_members,
+    error_in_tolerance_units,
+    initial_states,
+    integrate_batch,
+)
+
+__all__ = [
+    "DEFAULT_CHUNK",
+    "SchedulerError",
+    "SweepError",
+    "add_scheduler_option",
+    "connect",
+    "grid",
+    "sweep",
+]
+
+#: Members per Dask task: large enough that a task's fixed cost (tens of
+#: milliseconds) is small against its integration, small enough to balance.
+DEFAULT_CHUNK = 32
+
+
+class SchedulerError(SourceseekError):
+    """No Dask scheduler could be reached at the given address."""
+
+    exit_status = 3
+
+
+class SweepError(SourceseekError):
+    """A task of a sweep failed on the cluster (integration failures are per member)."""
+
+    exit_status = 3
+
+
+def add_scheduler_option(parser: argparse.ArgumentParser) -> None:
+    """Add ``--scheduler tcp://HOST:PORT`` to a verb (default ``$SOURCESEEK_SCHEDULER``).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The verb's parser; ``args.scheduler`` is then None (run locally) or
+        the address.
+    """
+    parser.add_argument(
+        "--scheduler", metavar="tcp://HOST:PORT",
+        default=os.environ.get("SOURCESEEK_SCHEDULER") or None,
+        help="run the sweep on this Dask distributed scheduler (default: in-process on "
+             "every core; also $SOURCESEEK_SCHEDULER)")
+
+
+def connect(scheduler: str, *, timeout: float = 10.0):
+    """A Dask client connected to `scheduler`.
+
+    Parameters
+    ----------
+    scheduler : str
+        Address, e.g. ``"tcp://10.0.0.5:8786"``.
+    timeout : float
+        Seconds to wait for the scheduler.
+
+    Returns
+    -------
+    distributed.Client
+
+    Raises
+    ------
+    SchedulerError
+        One line naming the address tried, when it cannot be reached.
+    """
+    try:
+        from distributed import Client
+    except ImportError as exc:  # pragma: no cover - a dependency
+        raise SchedulerError(f"cannot use the Dask scheduler {scheduler}: "
+                             f"dask.distributed is not installed ({exc})") from None
+    try:
+        return Client(scheduler, timeout=timeout, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise SchedulerError(f"no Dask scheduler reachable at {scheduler} "
+                             f"(tried for {timeout:g} s): {why}") from None
+
+
+def grid(ics: np.ndarray | Sequence[Sequence[float]] | None = None,
+         **values: Sequence[float]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The Cartesian product of initial conditions and parameter values.
+
+    Parameters
+    ----------
+    ics : array_like, optional
+        Initial conditions ``(z1_0, z2_0, theta_0 [deg])``, shape (K, 3).
+    **values : sequence of float
+        Values of each swept parameter, e.g. ``omega0=[10, 30, 100]``.
+
+    Returns
+    -------
+    ics : numpy.ndarray
+        Shape (B, 3), B = K * product of the value counts; the initial
+        condition varies fastest.
+    params : dict of str to numpy.ndarray
+        Each swept parameter, shape (B,).
+
+    Examples
+    --------
+    >>> ics, vals = grid([(1, 1, 0), (2, 0, 90)], omega0=[10, 100])
+    >>> ics.shape, vals["omega0"].tolist()
+    ((4, 3), [10.0, 10.0, 100.0, 100.0])
+    """
+    ic = np.atleast_2d(np.asarray(ics if ics is not None else [(0.0, 0.0, 0.0)], dtype=float))
+    names = list(values)
+    axes = [np.asarray(values[k], dtype=float).ravel() for k in names]
+    mesh = np.meshgrid(*axes, np.arange(ic.shape[0]), indexing="ij") if axes else \
+        [np.arange(ic.shape[0])]
+    idx = mesh[-1].ravel()
+    out = {k: m.ravel() for k, m in zip(names, mesh[:-1], strict=True)}
+    return ic[idx], out
+
+
+def sweep(
+    compiled,
+    ics,
+    params,
+    T: float,
+    *,
+    samples: int = 2000,
+    method: str = "dop853",
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+    max_steps: int = 200_000,
+    error_estimate: bool = False,
+    scheduler: str | None = None,
+    chunk_size: int | None = None,
+    threads: int | None = None,
+    connect_timeout: float = 10.0,
+) -> Batch:
+    """Integrate a batch of members locally (default) or on a Dask cluster.
+
+    Parameters
+    ----------
+    compiled : CompiledLoop
+        From :func:`sourceseek.codegen.generate.compile_closed_loop` (e.g.
+        ``resolve_setup(...).compiled``).
+    ics : array_like
+        Initial conditions ``(z1_0 [m], z2_0 [m], theta_0 [deg])``, shape (3,)
+        or (B, 3).
+    params : mapping or sequence of mappings
+        Parameter values by name, each a float or a sequence of B floats (a
+        sweep over gains or omega0); or B mappings. See :func:`grid`.
+    T : float
+        Horizon [s].
+    samples : int
+        Samples per trajectory, evenly spaced from 0 to T.
+    method : str
+        Integration method (see :data:`sourceseek.numeric.simulate.METHODS`); on a
+        cluster only ``"dop853"``.
+    rtol, atol : float
+        Tolerances.
+    max_steps : int
+        Maximum steps between two samples.
+    error_estimate : bool
+        Also estimate each member's global error.
+    scheduler : str, optional
+        ``"tcp://host:port"`` of a Dask scheduler; None runs in-process.
+    chunk_size : int, optional
+        Members per task (default :data:`DEFAULT_CHUNK`).
+    threads : int, optional
+        Threads of the local run (default: the usable cores).
+    connect_timeout : float
+        Seconds to wait for the scheduler.
+
+    Returns
+    -------
+    Batch
+        Failed members are listed in ``failures``; the others are kept.
+
+    Raises
+    ------
+    SchedulerError
+        When `scheduler` cannot be reached.
+    SweepError
+        When a task fails on the cluster (e.g. a worker without a C compiler).
+    ParameterError
+        On bad arguments.
+    """
+    if scheduler is None:
+        return integrate_batch(compiled, ics, params, T, samples=samples, method=method,
+                               rtol=rtol, atol=atol, max_steps=max_steps,
+                               error_estimate=error_estimate, threads=threads)
+    if method != "dop853":
+        raise ParameterError(f"method {method!r} runs only in-process; on a Dask cluster "
+                             "use method='dop853'")
+    if method not in METHODS:  # pragma: no cover - guarded above
+        raise ParameterError(f"unknown integration method {method!r}")
+    T = check_positive("T (horizon)", T)
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
+        raise ParameterError(f"samples must be an integer >= 2, got {samples!r}")
+    check_positive("rtol", rtol)
+    check_positive("atol", atol)
+    chunk = int(chunk_size or DEFAULT_CHUNK)
+    if chunk < 1:
+        raise ParameterError(f"chunk_size must be >= 1, got {chunk_size!r}")
+    from sourceseek.numeric import integrators
+    from sourceseek.numeric.simulate import _member_error
+
+    ic, P = broadcast_members(compiled, ics, params)
+    B = ic.shape[0]
+    X0 = initial_states(compiled, ic, P)
+    tgrid = np.linspace(0.0, float(T), int(samples))
+    spec = integrators.kernel_spec(compiled)
+    client = connect(scheduler, timeout=connect_timeout)
+    start = time.perf_counter()
+    try:
+        edges = list(range(0, B, chunk)) + [B]
+        spec_f = client.scatter(spec, broadcast=True)  # the C source travels once per worker
+        futures = [client.submit(_run_chunk, spec_f, X0[a:b], P[a:b], tgrid, rtol, atol,
+                                 max_steps, error_estimate, pure=False)
+                   for a, b in zip(edges[:-1], edges[1:], strict=True)]
+        try:
+            parts = client.gather(futures)
+        except Exception as exc:  # a worker's failure, e.g. no C compiler there
+            why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise SweepError(f"the sweep failed on the cluster at {scheduler}: "
+                             f"{type(exc).__name__}: {why}") from None
+    finally:
+        client.close()
+    wall = time.perf_counter() - start
+    out = {k: np.concatenate([part[k] for part in parts]) for k in parts[0]}
+    failures = {int(b): _member_error(compiled, out, int(b), X0[b])
+                for b in np.flatnonzero(out["status"] != 0)}
+    solver = {"method": "dop853", "rtol": rtol, "atol": atol, "wall_time_s": wall,
+              "scheduler": scheduler, "chunks": len(parts), "chunk_size": chunk,
+              "n_steps": out["n_steps"], "n_rhs": out["n_rhs"], "n_rejected": out["n_rejected"],
+              "members": B, "compiled": "on the workers", "trig_mode": spec.trig_mode}
+    if error_estimate:
+        solver["error_reference"] = f"dop853 with rtol, atol / {ERROR_ESTIMATE_FACTOR:g}"
+    return Batch(t=tgrid, x=out["x"], ics=ic, p=P, parameter_names=compiled.parameter_names,
+                 state_names=compiled.state_names, law=compiled.law, field=compiled.field_name,
+                 reading=compiled.reading, failures=MappingProxyType(failures),
+                 error_estimate=out["error_estimate"] if error_estimate else None,
+                 error_position_m=out["error_position"] if error_estimate else None,
+                 solver=MappingProxyType(solver))
+
+
+def _run_chunk(spec, X0: np.ndarray, P: np.ndarray, tgrid: np.ndarray, rtol: float,
+               atol: float, max_steps: int, error_estimate: bool) -> Mapping[str, np.ndarray]:
+    """One Dask task: compile (or load) the kernel on the worker, integrate its members."""
+    from sourceseek.numeric import integrators
+
+    kernel = integrators.load_kernel(spec)
+    res = kernel.run(X0, P, tgrid, rtol=rtol, atol=atol, max_steps=max_steps, threads=1)
+    B = X0.shape[0]
+    e = np.full(B, np.nan)
+    ep = np.full(B, np.nan)
+    if error_estimate:
+        f = ERROR_ESTIMATE_FACTOR
+        ok = np.flatnonzero(res.ok)
+        ref = kernel.run(X0[ok], P[ok], tgrid, rtol=rtol / f, atol=atol / f,
+                         max_steps=int(max_steps * 10), threads=1)
+        for j, b in enumerate(ok):
+            if ref.status[j] == 0:
+                e[b], ep[b] = error_in_tolerance_units(res.x[b], ref.x[j], rtol, atol,
+                                                       spec.angle_states)
+    return {"x": res.x, "status": res.status, "t_fail": res.t_fail, "x_fail": res.x_fail,
+            "n_steps": res.n_steps, "n_rhs": res.n_rhs, "n_rejected": res.n_rejected,
+            "error_estimate": e, "error_position": ep}

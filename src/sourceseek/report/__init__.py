@@ -1,0 +1,1 @@
+"""The derivation report: document model, build and cache, figures and sections."""

@@ -1,0 +1,537 @@
+"""Drawing the reproduced figures of Sec. V (Matplotlib, Agg backend).
+
+Helpers shared by the ``analysis/fig_*.py`` scripts. They draw from the
+JSON-ready traces and numbers of :mod:`sourceseek.studies.sec5`
+(:meth:`~sourceseek.studies.sec5.RunRecord.to_dict` with ``trace=True``), so a
+figure can be redrawn from stored results without integrating again.
+
+References
+----------
+.. [1] T. Li, B. Jayawardhana, A. M. Kamat, A. G. P. Kottapalli, "Source Seeking
+   Control of Unicycle Robots with 3D-printed Flexible Piezoresistive Sensors".
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sourceseek.core.readings import Reading  # noqa: E402
+from sourceseek.report.document import Num  # noqa: E402
+from sourceseek.studies import sec5 as R  # noqa: E402
+from sourceseek.symbolic.fields import get_field  # noqa: E402
+
+__all__ = [
+    "box_axes",
+    "box_w",
+    "box_w_results",
+    "boxplot_k",
+    "boxplot_k_results",
+    "draw_box_w",
+    "draw_boxplot_k",
+    "draw_esc_trajectories",
+    "draw_omega0_paths",
+    "draw_omega0_time",
+    "esc_trajectories",
+    "esc_trajectory_results",
+    "omega0_results",
+    "omega0_sweep",
+    "draw_gradient_trajectories",
+    "gradient_trajectories",
+    "gradient_trajectory_caption",
+    "gradient_trajectory_results",
+    "grid",
+    "path_axes",
+    "time_axes",
+]
+
+_COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+
+
+def grid(rows: int, cols: int, *, width: float = 3.2, height: float = 3.0):
+    """A figure with a rows x cols grid of axes (always a 2-D array)."""
+    fig, axes = plt.subplots(rows, cols, figsize=(width * cols, height * rows), squeeze=False)
+    return fig, axes
+
+
+def path_axes(ax, runs: Sequence[Mapping], *, title: str = "", source=(0.0, 0.0)) -> None:
+    """Draw robot paths z2 against z1, one per run.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    runs : sequence of mapping
+        Run dictionaries (``ic``, ``status``, ``failure_time`` and ``trace``
+        with ``z1``, ``z2``); a failed run is marked at its start with the
+        cause and time.
+    title : str
+        Axes title.
+    source : sequence of float
+        Source location [m], drawn as a star.
+    """
+    for i, r in enumerate(runs):
+        c = _COLORS[i % len(_COLORS)]
+        z10, z20 = r["ic"][0], r["ic"][1]
+        ax.plot(z10, z20, "o", color=c, ms=4)
+        tr = r.get("trace")
+        if r["status"] == "ok" and tr:
+            ax.plot(tr["z1"], tr["z2"], lw=0.7, color=c)
+            ax.plot(tr["z1"][-1], tr["z2"][-1], "s", color=c, ms=3)
+        else:
+            ft = r.get("failure_time")
+            when = f" at t = {ft:.3g} s" if ft is not None else ""
+            ax.annotate(f"{r['status']}{when}", (z10, z20), fontsize=6, color=c,
+                        xytext=(3, -8), textcoords="offset points")
+    ax.plot(*source, "*", color="k", ms=8)
+    ax.set_xlabel("z1 [m]", fontsize=7)
+    ax.set_ylabel("z2 [m]", fontsize=7)
+    ax.tick_params(labelsize=6)
+    ax.set_aspect("equal", adjustable="datalim")
+    if title:
+        ax.set_title(title, fontsize=7)
+
+
+def time_axes(ax, runs: Sequence[Mapping], labels: Sequence[str], which: str, *,
+              title: str = "") -> None:
+    """Draw ``z1(t)`` or ``z2(t)`` of each run: the per-bin range shaded, a thin sample line.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    runs : sequence of mapping
+        Run dictionaries with a ``trace``.
+    labels : sequence of str
+        Legend label per run.
+    which : {"z1", "z2"}
+        The state drawn.
+    title : str
+        Axes title.
+    """
+    for i, (r, lab) in enumerate(zip(runs, labels, strict=True)):
+        c = _COLORS[i % len(_COLORS)]
+        tr = r.get("trace")
+        if r["status"] != "ok" or not tr:
+            ax.plot([], [], color=c, label=f"{lab}: {r['status']}")
+            continue
+        t = np.asarray(tr["t"])
+        ax.fill_between(t, tr[f"{which}_min"], tr[f"{which}_max"], color=c, alpha=0.3, lw=0)
+        ax.plot(t, tr[which], color=c, lw=0.5, label=lab)
+    ax.axhline(0.0, color="k", lw=0.4)
+    ax.set_xlabel("t [s]", fontsize=7)
+    ax.set_ylabel(f"{which} [m]", fontsize=7)
+    ax.tick_params(labelsize=6)
+    ax.legend(fontsize=5)
+    if title:
+        ax.set_title(title, fontsize=7)
+
+
+def box_axes(ax, groups: Sequence[Sequence[float | None]], labels: Sequence[str], *,
+             horizon: float, xlabel: str, title: str = "") -> None:
+    """Boxplots of T_s per group; runs that never arrived are counted above each box.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    groups : sequence of sequence of float or None
+        T_s values [s] per group (None or inf: did not reach the ball, or failed).
+    labels : sequence of str
+        Group labels (x axis).
+    horizon : float
+        Horizon of the runs [s] (drawn as a dashed line).
+    xlabel : str
+        Label of the x axis.
+    title : str
+        Axes title.
+    """
+    data, missing = [], []
+    for g in groups:
+        vals = [float(v) for v in g if v is not None and math.isfinite(v)]
+        data.append(vals if vals else [math.nan])
+        missing.append(len(g) - len(vals))
+    ax.boxplot(data, tick_labels=list(labels), showfliers=True, flierprops={"markersize": 2})
+    finite = [v for g in data for v in g if math.isfinite(v) and v > 0]
+    if finite and max(horizon, max(finite)) / min(finite) > 50:
+        ax.set_yscale("log")
+    ax.axhline(horizon, ls="--", color="grey", lw=0.6)
+    top = ax.get_ylim()[1]
+    for i, m in enumerate(missing, start=1):
+        if m:
+            ax.text(i, top, f"{m} not\nreached", ha="center", va="top", fontsize=5, color="C3")
+    ax.set_xlabel(xlabel, fontsize=7)
+    ax.set_ylabel("T_s [s]", fontsize=7)
+    ax.tick_params(labelsize=6)
+    if title:
+        ax.set_title(title, fontsize=7)
+
+
+# ---------------------------------------------------------------------------
+# gradient-law trajectory figures (Sec. V.A)
+# ---------------------------------------------------------------------------
+
+def gradient_trajectories(name: str) -> dict:
+    """The runs of the figure: per panel, the gains, the horizon and the four runs.
+
+    Parameters
+    ----------
+    name : str
+        The figure (``grad_quadratic`` or ``grad_cubic``).
+
+    Returns
+    -------
+    dict
+        ``panels``: list of ``{set, k1, k2, T, runs}`` (runs with traces) and
+        ``reading``.
+    """
+    spec = R.get_figure(name)
+    rd = Reading(**spec.readings[0]).resolved("gradient")
+    panels = []
+    for set_name in spec.parameter_sets:
+        ps = R.parameter_set(set_name)
+        recs = R.run_many("gradient", ps.field, ps, R.paper_ics(ps), rd, ps.T, keep=R.TRACE_POINTS)
+        panels.append({"set": set_name, "field": ps.field, "k1": ps["k1"], "k2": ps["k2"],
+                       "T": ps.T, "records": recs})
+    return {"panels": panels, "reading": rd}
+
+
+def draw_gradient_trajectories(data: dict, out, name: str) -> list[str]:
+    """Draw the panels; save ``fig_<name>.png`` and ``.pdf`` in `out` (if given)."""
+    panels = data["panels"]
+    fig, axes = grid(1, len(panels))
+    for ax, p, tag in zip(axes[0], panels, "abc", strict=False):
+        path_axes(ax, R.run_dicts(p["records"]),
+                  title=f"({tag}) k1 = {p['k1']:g}, k2 = {p['k2']:g}, t = {p['T']:g} s")
+    return R.save_figure(fig, out, R.get_figure(name).stem) if out is not None else []
+
+
+def gradient_trajectory_results(data: dict, name: str) -> dict:
+    """The JSON-ready numbers of the figure."""
+    spec = R.get_figure(name)
+    return {
+        "figure": name, "paper_figure": spec.paper_figure, "script": f"analysis/{spec.script}.py",
+        "reading": R.reading_label(data["reading"], "gradient"),
+        "field_description": get_field(data["panels"][0]["field"]).description,
+        "panels": [{"set": p["set"], "field": p["field"], "k1": p["k1"], "k2": p["k2"],
+                    "T": p["T"], "runs": [R.run_numbers(r) for r in p["records"]],
+                    "max_Ts_first_entry": _fin(max(r.ts("first_entry") for r in p["records"]))}
+                   for p in data["panels"]],
+    }
+
+
+def gradient_trajectory_caption(res: dict, key: str) -> list:
+    """The caption, every number a :class:`~sourceseek.report.document.Num` of `res` (at `key`)."""
+    parts: list = [f"Fig. '{res['paper_figure']}' regenerated by {res['script']}: the "
+                   f"projected gradient-ascent law on {res['field_description']} from the four "
+                   "initial conditions of Sec. V.A (circles; squares: end points; star: source), "
+                   f"reading {res['reading']}. Panels: "]
+    for i, p in enumerate(res["panels"]):
+        k = f"{key}.panels.{i}"
+        parts += [f"({'abc'[i]}) k1 = ", Num(f"{k}.k1", p["k1"], "g"), ", k2 = ",
+                  Num(f"{k}.k2", p["k2"], "g"), ", horizon t = ", Num(f"{k}.T", p["T"], "g", "s"),
+                  " (largest T_s: ", Num(f"{k}.max_Ts_first_entry", p["max_Ts_first_entry"],
+                                         ".3g", "s"), ")", "; " if i < 2 else "."]
+    return parts
+
+
+def _readings(spec: R.FigureSpec, quick: bool):
+    """The readings a figure draws: all of its spec's, or the first two in a quick run."""
+    return spec.readings[:R.QUICK_FIGURE_READINGS] if quick else spec.readings
+
+
+def _fin(x):
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def _stats(ts: Sequence[float]) -> dict[str, object]:
+    v = np.asarray([t for t in ts if math.isfinite(t)], dtype=float)
+    q = np.percentile(v, [25, 50, 75]) if v.size else [math.nan] * 3
+    return {"n": len(ts), "n_not_reached": int(len(ts) - v.size), "q1": _fin(q[0]),
+            "median": _fin(q[1]), "q3": _fin(q[2]), "Ts": [_fin(t) for t in ts]}
+
+
+def _reading_short(d: Mapping[str, str]) -> str:
+    keys = {"grad_perp": "perp", "dither_amplitude": "dither", "washout_init": "washout"}
+    return ", ".join(f"{keys.get(k, k)}={v}" for k, v in d.items())
+
+
+# ---------------------------------------------------------------------------
+# Fig. 'boxplot of k' (Sec. V.A)
+# ---------------------------------------------------------------------------
+
+def boxplot_k(quick: bool) -> dict:
+    """T_s of the gradient law over the random initial positions, per gain value and reading.
+
+    Returns
+    -------
+    dict
+        ``panels``: for k1 (k2 = 10) and k2 (k1 = 0.5): ``{set, parameter,
+        fixed, values, by_reading: {label: [T_s per value]}}``, plus ``n``,
+        ``distribution`` and ``horizon``.
+    """
+    sz = R.study_sizes(quick)
+    dist = R.get_distribution("gradient_quadratic")
+    ics = dist.draw(sz.n_random)
+    spec = R.get_figure("grad_boxplot_k")
+    panels = []
+    for set_name, par, values in (("grad_boxplot_k1", "k1", R.BOXPLOT_K1_VALUES),
+                                  ("grad_boxplot_k2", "k2", R.BOXPLOT_K2_VALUES)):
+        base = R.parameter_set(set_name)
+        other = "k2" if par == "k1" else "k1"
+        by = {}
+        for rdd in _readings(spec, quick):
+            rd = Reading(**rdd).resolved("gradient")
+            by[R.reading_label(rd, "gradient")] = [
+                R.ts_array(R.run_many("gradient", base.field, base.with_values(**{par: v}), ics,
+                                      rd, base.T)).tolist() for v in values]
+        panels.append({"set": set_name, "parameter": par, "fixed": other,
+                       "fixed_value": base[other], "values": list(values), "by_reading": by})
+    return {"panels": panels, "n": sz.n_random, "distribution": dist.as_dict(),
+            "horizon": R.parameter_set("grad_boxplot_k1").T, "quick": quick}
+
+
+def draw_boxplot_k(data: dict, out) -> list[str]:
+    """Two columns (k1 varied, k2 varied), one row per reading."""
+    readings = list(data["panels"][0]["by_reading"])
+    fig, axes = grid(len(readings), 2, width=3.6, height=2.8)
+    for j, p in enumerate(data["panels"]):
+        for i, lab in enumerate(readings):
+            box_axes(axes[i][j], p["by_reading"][lab], [f"{v:g}" for v in p["values"]],
+                     horizon=data["horizon"], xlabel=p["parameter"],
+                     title=f"({'ab'[j]}) {p['fixed']} = {p['fixed_value']:g}; {lab}")
+    return R.save_figure(fig, out, "fig_grad_boxplot_k") if out is not None else []
+
+
+def boxplot_k_results(data: dict) -> dict:
+    """JSON-ready numbers of Fig. 'boxplot of k'."""
+    spec = R.get_figure("grad_boxplot_k")
+    return {"figure": spec.name, "paper_figure": spec.paper_figure,
+            "script": f"analysis/{spec.script}.py", "n": data["n"], "horizon": data["horizon"],
+            "distribution": data["distribution"]["description"], "quick": data["quick"],
+            "panels": [{"parameter": p["parameter"], "fixed": p["fixed"],
+                        "fixed_value": p["fixed_value"], "values": p["values"],
+                        "by_reading": {lab: [_stats(ts) for ts in groups]
+                                       for lab, groups in p["by_reading"].items()}}
+                       for p in data["panels"]]}
+
+
+# ---------------------------------------------------------------------------
+# ESC trajectories and omega0 sweeps (Sec. V.B)
+# ---------------------------------------------------------------------------
+
+def esc_trajectories(quick: bool) -> dict:
+    """The four runs of Fig. 'Trajectories of robot in quadratic map', per reading.
+
+    Returns
+    -------
+    dict
+        ``panels``: ``{set, field, ic, T}`` per panel (a) to (d); ``readings``:
+        the labels; ``records[(reading, panel)]``.
+    """
+    spec = R.get_figure("esc_trajectories")
+    panels = []
+    for set_name in spec.parameter_sets:
+        ps = R.parameter_set(set_name)
+        for ic in R.paper_ics(ps):
+            panels.append({"set": set_name, "field": ps.field, "ic": list(ic), "T": ps.T,
+                           "params": dict(ps.values)})
+    records = {}
+    labels = []
+    for rdd in _readings(spec, quick):
+        rd = Reading(**rdd).resolved("esc")
+        lab = R.reading_label(rd)
+        labels.append(lab)
+        for k, p in enumerate(panels):
+            ps = R.parameter_set(p["set"])
+            records[lab, k] = R.simulate_run("esc", ps.field, ps, p["ic"], rd, ps.T,
+                                             keep=R.TRACE_POINTS)
+    return {"panels": panels, "readings": labels, "records": records}
+
+
+def draw_esc_trajectories(data: dict, out) -> list[str]:
+    """One row per reading, one column per panel (a) to (d)."""
+    fig, axes = grid(len(data["readings"]), len(data["panels"]), width=2.8, height=2.8)
+    for i, lab in enumerate(data["readings"]):
+        for k, p in enumerate(data["panels"]):
+            rec = data["records"][lab, k]
+            path_axes(axes[i][k], R.run_dicts([rec]),
+                      title=f"({'abcd'[k]}) {p['field']}, ({p['ic'][0]:g}, {p['ic'][1]:g}, "
+                            f"{p['ic'][2]:g} deg)\n{_reading_short(rec.reading)}")
+    return R.save_figure(fig, out, "fig_esc_trajectories") if out is not None else []
+
+
+def esc_trajectory_results(data: dict) -> dict:
+    """JSON-ready numbers of Fig. 'Trajectories of robot in quadratic map'."""
+    spec = R.get_figure("esc_trajectories")
+    return {"figure": spec.name, "paper_figure": spec.paper_figure,
+            "script": f"analysis/{spec.script}.py",
+            "panels": [{k: v for k, v in p.items()} for p in data["panels"]],
+            "by_reading": {lab: [R.run_numbers(data["records"][lab, k])
+                                 for k in range(len(data["panels"]))]
+                           for lab in data["readings"]}}
+
+
+def omega0_sweep(name: str, quick: bool) -> dict:
+    """The runs of an omega0 sweep figure, per reading of the figure.
+
+    Parameters
+    ----------
+    name : str
+        ``esc_omega0_quadratic(_time)`` or ``esc_omega0_parabolic(_time)``.
+    quick : bool
+        Reduced run: the first omega0 values only (:func:`sourceseek.studies.sec5.study_sizes`).
+
+    Returns
+    -------
+    dict
+        ``sets`` (omega0 and horizon per value), ``ics``, ``readings``,
+        ``records[(reading, i_omega0, j_ic)]``.
+    """
+    spec = R.get_figure(name)
+    sets = R.sweep_parameter_sets(spec.sweep, quick=quick)
+    ics = R.sweep_ics(spec.sweep)
+    records, labels = {}, []
+    for rdd in _readings(spec, quick):
+        rd = Reading(**rdd).resolved("esc")
+        lab = R.reading_label(rd)
+        labels.append(lab)
+        for i, ps in enumerate(sets):
+            for j, ic in enumerate(ics):
+                records[lab, i, j] = R.simulate_run("esc", ps.field, ps, ic, rd, ps.T,
+                                                    keep=R.TRACE_POINTS)
+    return {"name": name, "sets": [{"omega0": ps["omega0"], "T": ps.T, "field": ps.field}
+                                   for ps in sets],
+            "ics": [list(ic) for ic in ics], "readings": labels, "records": records,
+            "quick": quick, "sweep": spec.sweep}
+
+
+def draw_omega0_paths(data: dict, out) -> list[str]:
+    """One row per reading, one column per omega0: the paths from every initial condition."""
+    fig, axes = grid(len(data["readings"]), len(data["sets"]), width=2.8, height=2.8)
+    for r, lab in enumerate(data["readings"]):
+        for i, s in enumerate(data["sets"]):
+            recs = [data["records"][lab, i, j] for j in range(len(data["ics"]))]
+            path_axes(axes[r][i], R.run_dicts(recs),
+                      title=f"omega0 = {s['omega0']:g} rad/s, t = {s['T']:g} s\n"
+                            f"{_reading_short(recs[0].reading)}")
+    stem = R.get_figure(data["name"]).stem
+    return R.save_figure(fig, out, stem) if out is not None else []
+
+
+def draw_omega0_time(data: dict, out) -> list[str]:
+    """One row per omega0, columns z1(t) and z2(t); one line per reading (first IC)."""
+    fig, axes = grid(len(data["sets"]), 2, width=4.0, height=2.2)
+    for i, s in enumerate(data["sets"]):
+        recs = [data["records"][lab, i, 0] for lab in data["readings"]]
+        labels = [_reading_short(r.reading) for r in recs]
+        for c, which in enumerate(("z1", "z2")):
+            time_axes(axes[i][c], R.run_dicts(recs), labels, which,
+                      title=f"{which}(t), omega0 = {s['omega0']:g} rad/s, from "
+                            f"({data['ics'][0][0]:g}, {data['ics'][0][1]:g}, "
+                            f"{data['ics'][0][2]:g} deg)")
+    stem = R.get_figure(data["name"]).stem
+    return R.save_figure(fig, out, stem) if out is not None else []
+
+
+def omega0_results(data: dict) -> dict:
+    """JSON-ready numbers of an omega0 sweep figure."""
+    spec = R.get_figure(data["name"])
+    return {"figure": spec.name, "paper_figure": spec.paper_figure,
+            "script": f"analysis/{spec.script}.py", "sweep": data["sweep"],
+            "quick": data["quick"], "sets": data["sets"], "ics": data["ics"],
+            "by_reading": {lab: [[R.run_numbers(data["records"][lab, i, j])
+                                  for j in range(len(data["ics"]))]
+                                 for i in range(len(data["sets"]))]
+                           for lab in data["readings"]}}
+
+
+def box_w(quick: bool) -> dict:
+    """T_s of the ESC loop with a = 2 over random initial positions, per omega0 and reading."""
+    sz = R.study_sizes(quick)
+    dist = R.get_distribution("esc_quadratic")
+    ics = dist.draw(sz.n_box_w)
+    base = R.parameter_set("esc_box_w")
+    spec = R.get_figure("esc_box_w")
+    by, fails = {}, {}
+    for rdd in _readings(spec, quick):
+        rd = Reading(**rdd).resolved("esc")
+        lab = R.reading_label(rd)
+        groups, nf = [], []
+        for w in sz.box_w_omega0:
+            recs = R.run_many("esc", base.field, base.with_values(omega0=w), ics, rd, sz.box_w_T)
+            groups.append(R.ts_array(recs).tolist())
+            nf.append(sum(not r.ok for r in recs))
+        by[lab], fails[lab] = groups, nf
+    return {"omega0": list(sz.box_w_omega0), "by_reading": by, "failed": fails,
+            "n": sz.n_box_w, "horizon": sz.box_w_T, "distribution": dist.as_dict(),
+            "a": base["a"], "k1": base["k1"], "k2": base["k2"], "quick": quick}
+
+
+def draw_box_w(data: dict, out) -> list[str]:
+    """One panel per reading: T_s (first entry) per omega0."""
+    labs = list(data["by_reading"])
+    cols = 2
+    rows = (len(labs) + 1) // 2
+    fig, axes = grid(rows, cols, width=3.6, height=2.8)
+    for k, lab in enumerate(labs):
+        box_axes(axes[k // cols][k % cols], data["by_reading"][lab],
+                 [f"{w:g}" for w in data["omega0"]], horizon=data["horizon"],
+                 xlabel="omega0 [rad/s]", title=_reading_short(dict(
+                     kv.split("=") for kv in lab.split(", "))))
+    for k in range(len(labs), rows * cols):
+        axes[k // cols][k % cols].set_visible(False)
+    return R.save_figure(fig, out, "fig_esc_box_w") if out is not None else []
+
+
+def box_w_results(data: dict) -> dict:
+    """JSON-ready numbers of Fig. 'box_w'."""
+    spec = R.get_figure("esc_box_w")
+    return {"figure": spec.name, "paper_figure": spec.paper_figure,
+            "script": f"analysis/{spec.script}.py", "omega0": data["omega0"], "n": data["n"],
+            "horizon": data["horizon"], "a": data["a"], "k1": data["k1"], "k2": data["k2"],
+            "distribution": data["distribution"]["description"], "quick": data["quick"],
+            "by_reading": {lab: [dict(_stats(ts), failed=f) for ts, f in zip(
+                groups, data["failed"][lab], strict=True)]
+                for lab, groups in data["by_reading"].items()}}
+
+
+def omega0_caption(res: dict, key: str, what: str) -> list:
+    """The caption of an omega0-sweep figure, every number a Num of `res` (at `key`).
+
+    Parameters
+    ----------
+    res : dict
+        The figure's results (``paper_figure``, ``script``, ``sets``, ``sweep``, ``quick``).
+    key : str
+        Where `res` sits in ``results.json``.
+    what : str
+        What the figure shows.
+
+    Returns
+    -------
+    list
+        Inline parts of the caption.
+    """
+    from sourceseek.report.document import Num, joined
+
+    quick = (" Quick run: the first omega0 values and readings only." if res.get("quick") else "")
+    parts: list = [f"Fig. '{res['paper_figure']}' regenerated by {res['script']}: {what}"]
+    ics = [["(", *joined([Num(f"{key}.ics.{j}.{c}", v, "g", "deg" if c == 2 else "")
+                          for c, v in enumerate(ic)]), ")"]
+           for j, ic in enumerate(res.get("ics", []))]
+    parts += ([" from "] + joined(ics, " and ") if ics else []) + [" for omega0 = "]
+    for i, s in enumerate(res["sets"]):
+        parts += [Num(f"{key}.sets.{i}.omega0", s["omega0"], "g", "rad/s"), " (t = ",
+                  Num(f"{key}.sets.{i}.T", s["T"], "g", "s"), ")",
+                  ", " if i < len(res["sets"]) - 1 else ""]
+    parts += [f", the other parameters those of the sweep {res['sweep']} (Sec. V.B), "
+              "rows/lines: the readings named.", quick]
+    return parts
