@@ -194,10 +194,10 @@ def test_quick_audit_runs_every_claim_but_the_full_only_ones():
 
 @pytest.mark.slow
 def test_claims_audit_section_quick(tmp_path):
-    from sourceseek.core.paths import load_script
     from sourceseek.report.build import SectionContext
+    from sourceseek.report.sections import claims_audit
 
-    mod = load_script("analysis", "claims_audit")
+    mod = claims_audit
     (tmp_path / "figures").mkdir()
     sec = mod.report_section(SectionContext(True, tmp_path, tmp_path / "figures"))
     assert sec.results["claims"] and sec.blocks

@@ -388,10 +388,10 @@ def _nums(blocks):
 def test_certification_section_quick(tmp_path):
     import json
 
-    from sourceseek.core.paths import load_script
     from sourceseek.report.build import SectionContext
+    from sourceseek.report.sections import certification_table
 
-    mod = load_script("analysis", "certification_table")
+    mod = certification_table
     (tmp_path / "figures").mkdir()
     sec = mod.report_section(SectionContext(True, tmp_path, tmp_path / "figures"))
     assert sec.order == 30 and sec.id == "certification"

@@ -6,9 +6,9 @@ import math
 import pytest
 
 from sourceseek.cli import main
-from sourceseek.core.paths import load_script
 from sourceseek.report.build import SectionContext
 from sourceseek.report.document import Figure, Num, Para, Table
+from sourceseek.report.sections import drive_study, washout_filter
 
 
 def test_drive_json_contract(capsys):
@@ -75,7 +75,7 @@ def test_drive_plot_writes_figures(tmp_path, capsys):
 
 
 def test_washout_filter_script_reduced(tmp_path):
-    mod = load_script("analysis", "washout_filter")
+    mod = washout_filter
     res = mod.run(quick=True, out=tmp_path)
     assert (tmp_path / "washout_bode.png").is_file() and (tmp_path / "washout_bode.pdf").is_file()
     assert all(v["same_matrices"] for v in res["state_space"].values())
@@ -110,7 +110,7 @@ def _lookup(results, key):
 
 @pytest.mark.slow
 def test_drive_study_report_section_reduced(tmp_path):
-    mod = load_script("analysis", "drive_study")
+    mod = drive_study
     figs = tmp_path / "figures"
     figs.mkdir()
     sec = mod.report_section(SectionContext(quick=True, out_dir=tmp_path, figures_dir=figs))

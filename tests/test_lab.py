@@ -12,11 +12,12 @@ from scipy.stats import kstest
 from sourceseek.api import simulate
 from sourceseek.cli import main
 from sourceseek.core.errors import ParameterError
-from sourceseek.core.paths import load_script
+from sourceseek.core.paths import repo_root
 from sourceseek.core.readings import Reading
 from sourceseek.numeric.sensors import SensorConfig
 from sourceseek.report.build import SectionContext
 from sourceseek.report.document import Bullets, Num, Para, Table
+from sourceseek.report.sections import fan_field, lab_montecarlo
 from sourceseek.studies.lab import Region, controllers, initial_poses, monte_carlo, simulate_lab
 
 FNS = controllers()
@@ -232,7 +233,7 @@ def _check_section(mod, tmp_path):
 
 
 def test_fan_field_script_quick(tmp_path):
-    mod = load_script("analysis", "fan_field")
+    mod = fan_field
     sec = _check_section(mod, tmp_path)
     assert sec.results["agree"] and sec.results["radial_identity"]
     assert sec.results["ridge_d"] == pytest.approx(0.9169, abs=1e-4)
@@ -240,7 +241,7 @@ def test_fan_field_script_quick(tmp_path):
 
 @pytest.mark.slow
 def test_lab_montecarlo_script_quick(tmp_path):
-    mod = load_script("analysis", "lab_montecarlo")
+    mod = lab_montecarlo
     sec = _check_section(mod, tmp_path)
     r = sec.results
     assert r["findings"]["extremum"]["same_count"]
@@ -252,8 +253,7 @@ def test_lab_montecarlo_script_quick(tmp_path):
 def test_scripts_run_standalone(tmp_path):
     p = subprocess.run([sys.executable, "analysis/fan_field.py", "--quick", "--out",
                         str(tmp_path)], capture_output=True, text=True, timeout=300,
-                       cwd=load_script("analysis", "fan_field").__file__.rsplit("/analysis/",
-                                                                                1)[0])
+                       cwd=repo_root())
     assert p.returncode == 0, p.stderr
     assert (tmp_path / "fan_field.json").is_file()
     assert json.loads(p.stdout)["agree"] is True

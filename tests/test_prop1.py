@@ -1,12 +1,10 @@
 import sympy as sp
 
 from sourceseek.api import prove
-from sourceseek.core.paths import load_script
 from sourceseek.core.readings import Reading
+from sourceseek.proofs import prop1_gradient_ascent as prop1
 from sourceseek.symbolic import symbols as S
 from sourceseek.symbolic.model import embedded_closed_loop, inner, perp
-
-prop1 = load_script("proofs", "prop1_gradient_ascent")
 
 
 def test_every_step_verified_for_generic_J():

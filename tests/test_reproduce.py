@@ -8,9 +8,10 @@ from hypothesis import strategies as st
 
 from sourceseek.cli import main
 from sourceseek.core.errors import ParameterError, UnknownNameError
-from sourceseek.core.paths import load_script
+from sourceseek.core.paths import repo_root
 from sourceseek.core.readings import Reading
 from sourceseek.report.document import Num
+from sourceseek.report.figures import figure_module
 from sourceseek.studies import sec5 as R
 
 
@@ -134,7 +135,8 @@ def test_figure_registry():
     assert R.figure_names()[0] == "grad_quadratic"
     for spec in R.FIGURES.values():
         assert (R.get_figure(spec.name) is spec) and R.get_figure(spec.stem) is spec
-        load_script("analysis", spec.script)  # every script exists and imports
+        figure_module(spec.name)  # every figure module exists and imports
+        assert (repo_root() / "analysis" / f"{spec.script}.py").is_file()  # and its entry point
         for p in spec.parameter_sets:
             R.parameter_set(p)
         json.dumps(spec.as_dict())
@@ -161,7 +163,7 @@ def _check_caption(mod, res):
 
 @pytest.mark.parametrize("name", list(R.FIGURES))
 def test_figure_scripts_run_in_reduced_mode(name, tmp_path):
-    mod = load_script("analysis", R.get_figure(name).script)
+    mod = figure_module(name)
     res = mod.run(quick=True, out=tmp_path)
     stem = R.get_figure(name).stem
     assert (tmp_path / f"{stem}.png").stat().st_size > 1000
@@ -172,7 +174,7 @@ def test_figure_scripts_run_in_reduced_mode(name, tmp_path):
 
 def test_figure_results_come_from_the_runs():
     """The figure's numbers change with the model: the washout reading moves T_s."""
-    mod = load_script("analysis", "fig_esc_trajectories")
+    mod = figure_module("esc_trajectories")
     res = mod.run(quick=True)["results"]
     rows = res["by_reading"]
     printed = rows["grad_perp=plus90, dither_amplitude=a_omega0, washout_init=rest"]
@@ -182,7 +184,7 @@ def test_figure_results_come_from_the_runs():
 
 
 def test_figure_script_main_writes_files(tmp_path, capsys):
-    mod = load_script("analysis", "fig_grad_quadratic")
+    mod = figure_module("grad_quadratic")
     assert mod.main(["--quick", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out.split()
     assert any(p.endswith("fig_grad_quadratic.pdf") for p in out)
@@ -233,7 +235,8 @@ def test_runs_are_shared_between_processes_through_the_memo_folder(tmp_path, mon
     # and a separate process reads the same runs without integrating
     code = ("import sourceseek.numeric.sweep as s, sourceseek.numeric.simulate as m\n"
             "s.sweep = m.integrate = None\n"
-            "from sourceseek.studies import sec5 as R\nfrom sourceseek.core.readings import Reading\n"
+            "from sourceseek.studies import sec5 as R\n"
+            "from sourceseek.core.readings import Reading\n"
             "r = R.run_many('gradient', 'quadratic', R.parameter_set('grad_quadratic_a'), "
             f"{ics!r}, Reading(), 5.0)\nprint(repr([x.d_final for x in r]))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

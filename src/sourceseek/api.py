@@ -251,11 +251,12 @@ def prove(name: str, reading: Reading | Mapping[str, str] | None = None):
     -------
     Proof
     """
+    import importlib
+
     from sourceseek.core.errors import UnknownNameError
-    from sourceseek.core.paths import load_script
 
     scripts = {"prop1": "prop1_gradient_ascent", "prop2": "prop2_esc_averaging"}
     if name not in scripts:
         raise UnknownNameError(f"unknown proof {name!r} (known: {', '.join(scripts)})")
     rd = reading if isinstance(reading, Reading) else Reading(**dict(reading or {}))
-    return load_script("proofs", scripts[name]).build_proof(rd)
+    return importlib.import_module(f"sourceseek.proofs.{scripts[name]}").build_proof(rd)

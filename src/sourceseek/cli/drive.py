@@ -95,22 +95,20 @@ def run(args) -> int:
         if plot_dir.exists() and not plot_dir.is_dir():
             raise ParameterError(f"--plot {args.plot!r} exists and is not a folder")
         from sourceseek.core.outputs import check_output_files
-        from sourceseek.core.paths import load_script
-
-        figures = load_script("analysis", "drive_study").FIGURES
+        from sourceseek.report.sections.drive_study import FIGURES as figures
         check_output_files((plot_dir / f"{n}.{ext}" for n in figures for ext in ("png", "pdf")),
                            force=args.force)
     out = drive_study(args.omega0, params=args.params, field=args.field, ic=tuple(args.ic),
                       reading=reading, set_values=values, T=args.T, drive=dv,
                       substeps=args.substeps)
     if plot_dir is not None:
-        from sourceseek.core.paths import load_script
+        from sourceseek.report.sections.drive_study import plot_study
 
         try:
             plot_dir.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise SourceseekError(f"cannot create {plot_dir}: {exc.strerror}") from None
-        load_script("analysis", "drive_study").plot_study(out, plot_dir)
+        plot_study(out, plot_dir)
     from sourceseek.api import warnings_for
 
     out["warnings"] = warnings_for("esc", args.field, params=args.params, set_values=values,

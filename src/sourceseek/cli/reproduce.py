@@ -14,7 +14,8 @@ from pathlib import Path
 from sourceseek.cli._common import add_force_option, emit_json
 from sourceseek.core.errors import SourceseekError
 from sourceseek.core.outputs import check_output_files
-from sourceseek.studies.sec5 import figure_names, get_figure, run_figure
+from sourceseek.report.figures import run_figure
+from sourceseek.studies.sec5 import figure_names, get_figure
 
 NAME = "reproduce"
 HELP = "regenerate the figures of the paper's simulations (Sec. V)"

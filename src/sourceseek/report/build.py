@@ -1,8 +1,9 @@
 """The derivation report: sections assembled from the proofs and studies.
 
-Each script in ``proofs/`` and ``analysis/`` that contributes to the report
-defines ``REPORT_SECTION = {"id": ..., "title": ..., "order": ...}`` and
-``report_section(ctx) -> Section``. :func:`build_report` discovers them, runs
+Each module of :mod:`sourceseek.proofs` and :mod:`sourceseek.report.sections`
+that contributes to the report defines ``REPORT_SECTION = {"id": ..., "title":
+..., "order": ...}`` and ``report_section(ctx) -> Section``.
+:func:`build_report` discovers them, runs
 them in the paper's order (by ``order``), and writes one folder: ``report.md``,
 ``report.tex``, ``results.json`` and ``figures/``. The folder is built in a
 temporary directory and renamed into place at the end, so an interrupted run
@@ -17,9 +18,11 @@ References
 from __future__ import annotations
 
 import hashlib
+import importlib
 import json
 import os
 import pickle
+import pkgutil
 import platform
 import shutil
 import signal
@@ -31,11 +34,12 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from types import ModuleType
 
 from sourceseek import __version__
 from sourceseek.core.errors import SourceseekError, UnknownNameError
 from sourceseek.core.outputs import check_report_folder, write_report_marker
-from sourceseek.core.paths import cache_dir, list_scripts, load_script
+from sourceseek.core.paths import cache_dir
 from sourceseek.report.document import (
     Code,
     Equation,
@@ -263,20 +267,34 @@ def _model_section(ctx: SectionContext) -> Section:
     return sec
 
 
+#: The packages whose modules may define a report section (``REPORT_SECTION``).
+SECTION_PACKAGES = ("sourceseek.proofs", "sourceseek.report.sections")
+
+
+def section_modules() -> list[ModuleType]:
+    """Every module of :data:`SECTION_PACKAGES` that defines ``REPORT_SECTION``."""
+    mods = []
+    for pkg_name in SECTION_PACKAGES:
+        pkg = importlib.import_module(pkg_name)
+        for info in pkgutil.iter_modules(pkg.__path__):
+            if info.name.startswith("_"):
+                continue
+            mod = importlib.import_module(f"{pkg_name}.{info.name}")
+            if getattr(mod, "REPORT_SECTION", None) is not None:
+                mods.append(mod)
+    return mods
+
+
 def discover_sections() -> list[SectionProvider]:
     """Every section the report can hold, sorted by the paper's order."""
     providers = [SectionProvider("model", "The model and its readings", 10, _model_section,
                                  "sourceseek.report.build")]
-    for kind in ("proofs", "analysis"):
-        for name in list_scripts(kind):
-            mod = load_script(kind, name)
-            spec = getattr(mod, "REPORT_SECTION", None)
-            if spec is None:
-                continue
-            tasks = getattr(mod, "report_tasks", None)
-            providers.append(SectionProvider(spec["id"], spec["title"], int(spec["order"]),
-                                             mod.report_section, f"{kind}/{name}.py",
-                                             tasks if hasattr(mod, "run_report_task") else None))
+    for mod in section_modules():
+        spec = mod.REPORT_SECTION
+        tasks = getattr(mod, "report_tasks", None)
+        providers.append(SectionProvider(spec["id"], spec["title"], int(spec["order"]),
+                                         mod.report_section, mod.__name__,
+                                         tasks if hasattr(mod, "run_report_task") else None))
     ids = [p.id for p in providers]
     dup = {i for i in ids if ids.count(i) > 1}
     if dup:
@@ -317,23 +335,11 @@ def _json_default(o):
     raise TypeError(f"not JSON serializable: {type(o).__name__}")
 
 
-def _code_hash(extra: Path | None = None) -> str:
-    """Hash of the package's source and of every proof and analysis script.
-
-    Every script is included (not only the section's own), because a section's
-    script may load others (figure scripts, the proofs).
-    """
-    from sourceseek.core.paths import script_dir
-
+def _code_hash() -> str:
+    """Hash of the package's source (every section, proof and figure module is in it)."""
     h = hashlib.sha256()
     pkg = Path(__file__).resolve().parent.parent
-    files = sorted(pkg.rglob("*.py"))
-    for kind in ("proofs", "analysis"):
-        d = script_dir(kind)
-        if d.is_dir():
-            files += sorted(d.glob("*.py"))
-    if extra is not None and extra not in files:
-        files.append(extra)
+    files = sorted(pkg.rglob("*.py")) + sorted(pkg.rglob("*.c"))
     for f in files:
         h.update(f.name.encode())
         h.update(f.read_bytes())
@@ -651,12 +657,9 @@ def _build_all(providers, ctx, fresh, jobs, progress) -> dict[str, tuple[Section
 def _task_worker(section_id: str, task_id: str, quick: bool):
     """Run one task of a section in a worker process."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    for kind in ("proofs", "analysis"):
-        for name in list_scripts(kind):
-            mod = load_script(kind, name)
-            spec = getattr(mod, "REPORT_SECTION", None)
-            if spec is not None and spec["id"] == section_id:
-                return mod.run_report_task(task_id, quick)
+    for mod in section_modules():
+        if mod.REPORT_SECTION["id"] == section_id:
+            return mod.run_report_task(task_id, quick)
     raise UnknownNameError(f"no report section {section_id!r}")
 
 
@@ -686,15 +689,9 @@ RESULT_SETTINGS = ("SOURCESEEK_SYMBOLIC_TIMEOUT", "SOURCESEEK_CC")
 
 def _cache_entry(p: SectionProvider, ctx: SectionContext) -> Path:
     """The cache folder of section `p` for this code, quick flag and library versions."""
-    script = None
-    if p.source.endswith(".py"):
-        kind, name = p.source.split("/", 1)
-        from sourceseek.core.paths import script_dir
-
-        script = script_dir(kind) / name
     versions = software_versions()
     settings = {k: os.environ.get(k) for k in RESULT_SETTINGS}
-    key = hashlib.sha256(json.dumps([p.id, ctx.quick, _code_hash(script), versions, settings],
+    key = hashlib.sha256(json.dumps([p.id, ctx.quick, _code_hash(), versions, settings],
                                     sort_keys=True).encode()).hexdigest()[:24]
     return cache_dir() / "report" / f"{p.id}-{key}"
 

@@ -16,7 +16,8 @@ Two things live here.
 2. **The figures.** :data:`FIGURES` maps each figure of Sec. V of [1] to the
    script in ``analysis/`` that regenerates it (``fig_<name>.py``), the
    parameter sets, sweeps and readings it uses and the claims of
-   :mod:`sourceseek.studies.audit` it bears on. :func:`run_figure` runs one.
+   :mod:`sourceseek.studies.audit` it bears on.
+:func:`sourceseek.report.figures.run_figure` runs one.
 
 Random initial positions (the paper's "100 randomly chosen initial positions"
 does not say from where) come from the seeded distributions of
@@ -76,7 +77,6 @@ __all__ = [
     "parameter_set",
     "reading_grid",
     "reading_label",
-    "run_figure",
     "run_dicts",
     "run_many",
     "run_numbers",
@@ -1076,31 +1076,6 @@ def get_figure(name: str) -> FigureSpec:
     except KeyError:
         raise UnknownNameError(
             f"unknown figure {name!r} (known: {', '.join(FIGURES)})") from None
-
-
-def run_figure(name: str, out: str | Path, *, quick: bool = False) -> dict:
-    """Regenerate the figure `name` into the folder `out`.
-
-    Parameters
-    ----------
-    name : str
-        A name of :data:`FIGURES`.
-    out : path-like
-        Folder for ``fig_<name>.png`` and ``fig_<name>.pdf`` (created).
-    quick : bool
-        Reduced run (fewer initial conditions, shorter horizons; the caption
-        says so).
-
-    Returns
-    -------
-    dict
-        The script's JSON-ready results, with ``caption`` and ``files``.
-    """
-    from sourceseek.core.paths import load_script
-
-    spec = get_figure(name)
-    mod = load_script("analysis", spec.script)
-    return mod.run(quick=quick, out=Path(out))
 
 
 def save_figure(fig, out: str | Path, stem: str) -> list[str]:

@@ -1,0 +1,290 @@
+"""The lab's fitted fan field: speed and gradient maps, critical circles, release outcomes.
+
+Analyses [1] eq:fitted_poly with :mod:`sourceseek.studies.fan`: where v rises and falls
+with the distance d, its critical circles and their kind, where it is
+non-physical, where the airflow direction (the sensors' proxy for grad J) and
+grad J disagree, and where projected gradient ascent takes a robot released at
+various distances (predicted from the sign of dv/dd, confirmed by simulating
+eq:closed_loop with k1 = 1, k2 = 20 of Sec. VI.B).
+
+Writes ``fan_field_maps.png/.pdf`` (speed and |grad J| maps) and
+``fan_field_profile.png/.pdf`` (v against R and against d) and a JSON of the
+numbers.
+
+Run standalone: ``python analysis/fan_field.py [--quick] [--out DIR]``.
+
+References
+----------
+.. [1] T. Li, B. Jayawardhana, A. M. Kamat, A. G. P. Kottapalli, "Source Seeking
+   Control of Unicycle Robots with 3D-printed Flexible Piezoresistive Sensors".
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sourceseek.core.params import FAN_FIT, get_parameter_set  # noqa: E402
+from sourceseek.report.plots import save_files  # noqa: E402
+from sourceseek.studies.fan import (  # noqa: E402
+    analyze_fan,
+    fan_functions,
+    radial_rate_identity,
+    release_outcomes,
+    sign_relation_on_grid,
+    simulate_releases,
+)
+
+REPORT_SECTION = {"id": "fan_field", "title": "The lab's fan field (eq:fitted_poly)",
+                  "order": 50}
+
+RELEASES = (0.55, 0.6, 0.7, 0.8, 1.0, 2.0, 3.0, 5.0)
+RELEASES_QUICK = (0.6, 0.8, 2.0)
+MAP_HALF_WIDTH = 3.0  # [m], the maps' extent about the fan
+
+
+def run(*, quick: bool = False, out: str | Path = "fan_field_out") -> dict:
+    """Analyse the fan field and draw its maps.
+
+    Parameters
+    ----------
+    quick : bool
+        Coarser grids and fewer release distances (CI).
+    out : path-like
+        Folder for the figures.
+
+    Returns
+    -------
+    dict
+        ``analysis`` (:meth:`FanAnalysis.as_dict`), ``radial_identity`` (whether
+        d' = k1 v_d <r_hat, v>^2 simplified to 0), ``releases`` (predicted),
+        ``simulated`` (closed-loop runs), ``agree`` (prediction and simulation
+        agree for every release), ``sign_relation`` (area fractions of the map
+        where the upwind direction is / is not the gradient direction),
+        ``figures``.
+    """
+    out = Path(out)
+    fit = FAN_FIT
+    an = analyze_fan(fit)
+    fns = fan_functions(fit)
+    _, _, residual = radial_rate_identity(fit)
+    d0s = RELEASES_QUICK if quick else RELEASES
+    pred = release_outcomes(d0s, fit)
+    sims = simulate_releases(d0s, (0.0, 150.0) if quick else (0.0, 60.0, 150.0),
+                             T=60.0 if quick else 100.0)
+    agree = True
+    for p in pred:
+        for s in (s for s in sims if s["d0"] == p.d0):
+            if p.d_final is None:
+                agree &= bool(s["left_active_area"])
+            else:
+                agree &= (not s["left_active_area"]) and s["d_final"] is not None and abs(
+                    s["d_final"] - p.d_final) < 1e-3
+    # maps
+    n = 161 if quick else 401
+    g = np.linspace(-MAP_HALF_WIDTH, MAP_HALF_WIDTH, n)
+    Z1, Z2 = np.meshgrid(g, g)
+    dist = np.hypot(Z1 - fit.center[0], Z2 - fit.center[1])
+    ok = dist >= fit.d_min
+    V = np.full(Z1.shape, np.nan)
+    G = np.full(Z1.shape, np.nan)
+    C = np.full(Z1.shape, np.nan)
+    V[ok] = np.asarray(fns["J"](Z1[ok], Z2[ok]), dtype=float)
+    g1, g2 = (np.asarray(a, dtype=float) for a in fns["grad"](Z1[ok], Z2[ok]))
+    G[ok] = np.hypot(g1, g2)
+    C[ok] = sign_relation_on_grid(Z1[ok], Z2[ok], fit)
+    inside = ok & (dist <= MAP_HALF_WIDTH)
+    agree_frac = float(np.mean(C[inside] > 0))
+    fail_frac = float(np.mean(C[inside] < 0))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.4))
+    cs = axes[0].contourf(Z1, Z2, V, levels=30, cmap="viridis")
+    fig.colorbar(cs, ax=axes[0], label="v [m/s]")
+    cs2 = axes[1].contourf(Z1, Z2, np.log10(G), levels=30, cmap="magma")
+    fig.colorbar(cs2, ax=axes[1], label="log10 |grad J| [(m/s)/m]")
+    step = max(1, n // 20)
+    sl = (slice(None, None, step), slice(None, None, step))
+    W1, W2 = (np.full(Z1.shape, np.nan) for _ in range(2))
+    w1, w2 = (np.asarray(a, dtype=float) for a in fns["airflow"](Z1[ok], Z2[ok]))
+    W1[ok], W2[ok] = w1, w2
+    axes[0].quiver(Z1[sl], Z2[sl], W1[sl], W2[sl], color="w", scale=80, width=0.003)
+    axes[1].contour(Z1, Z2, C, levels=[0.0], colors="c", linewidths=0.8)
+    for ax in axes:
+        for c in an.active_critical:
+            ax.add_patch(plt.Circle(fit.center, c.d, fill=False, ls="--", lw=1.0,
+                                    color="r" if c.kind == "maximum" else "b"))
+        ax.add_patch(plt.Circle(fit.center, fit.d_min, fill=True, color="0.85"))
+        ax.set_aspect("equal")
+        ax.set_xlabel("z1 [m]")
+        ax.set_ylabel("z2 [m]")
+    axes[0].set_title("speed v and airflow w (arrows)", fontsize=9)
+    axes[1].set_title("|grad J|; red: ridge, blue: valley", fontsize=9)
+    fig.tight_layout()
+    figs = save_files(fig, out, "fan_field_maps")
+    # profiles
+    R = np.linspace(0.0, 1.2, 601)
+    d = np.linspace(fit.d_min, 12.0, 2001)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    axes[0].plot(R, np.asarray(fns["v"](fit.r_f / np.maximum(R, 1e-9)), dtype=float))
+    axes[0].axvspan(0, an.R_max, color="0.9", label="active area d >= d_min")
+    axes[0].set_xlabel("R = r_f / d")
+    axes[0].set_ylabel("v [m/s]")
+    axes[0].legend(fontsize=8)
+    axes[1].plot(d, np.asarray(fns["v"](d), dtype=float))
+    axes[1].axhline(0.0, color="0.5", lw=0.6)
+    for c in an.active_critical:
+        axes[1].axvline(c.d, ls="--", color="r" if c.kind == "maximum" else "b", lw=0.8)
+    if an.d_zero is not None:
+        axes[1].axvline(an.d_zero, ls=":", color="k", lw=0.8)
+    axes[1].set_xscale("log")
+    axes[1].set_xlabel("d [m]")
+    axes[1].set_ylabel("v [m/s]")
+    fig.tight_layout()
+    figs += save_files(fig, out, "fan_field_profile")
+    ring = [i for i in an.intervals if not i.upwind_is_gradient and math.isfinite(i.d_hi)
+            and i.trend == "increasing"]
+    return {
+        "analysis": an.as_dict(),
+        "radial_identity": bool(residual == 0),
+        "releases": [p.as_dict() for p in pred],
+        "simulated": sims,
+        "agree": bool(agree),
+        "sign_relation": {"map_half_width": MAP_HALF_WIDTH, "agree_fraction": agree_frac,
+                          "fail_fraction": fail_frac,
+                          "fail_ring": [[i.d_lo, i.d_hi] for i in ring]},
+        "params": dict(get_parameter_set("grad_experiment").values),
+        "figures": figs,
+    }
+
+
+def report_section(ctx):
+    """The fan field section of the report."""
+    import sympy as sp
+
+    from sourceseek.report.build import Section
+    from sourceseek.report.document import Bullets, Code, Equation, Figure, Num, Para, Table, joined
+    from sourceseek.studies.fan import v_of_R
+
+    sec = Section(REPORT_SECTION["id"], REPORT_SECTION["title"], REPORT_SECTION["order"])
+    res = run(quick=ctx.quick, out=ctx.figures_dir)
+    an = res["analysis"]
+    crit = an["critical"]
+    key = REPORT_SECTION["id"]
+    ridge = [c for c in crit if c["kind"] == "maximum" and c["in_active_area"]]
+    valley = [c for c in crit if c["kind"] == "minimum" and c["in_active_area"]]
+    sec.results = {k: v for k, v in res.items() if k != "figures"}
+    sec.results["ridge_d"] = ridge[-1]["d"] if ridge else None
+    sec.results["valley_d"] = valley[0]["d"] if valley else None
+    items = []
+    for i, c in enumerate(crit):
+        items.append([f"circle {i + 1}: d = ", Num(f"{key}.analysis.critical.{i}.d", c["d"], ".4f",
+                                                    "m"),
+                      " (R = ", Num(f"{key}.analysis.critical.{i}.R", c["R"], ".4f"), "), v = ",
+                      Num(f"{key}.analysis.critical.{i}.v", c["v"], ".4f", "m/s"),
+                      ", d2v/dd2 = ", Num(f"{key}.analysis.critical.{i}.v_dd", c["v_dd"], ".3g"),
+                      ": radial ", c["kind"],
+                      " (ridge)" if c["kind"] == "maximum" else " (valley)"])
+    rows = []
+    for i, iv in enumerate(an["intervals"]):
+        rows.append([[Num(f"{key}.analysis.intervals.{i}.d_lo", iv["d_lo"], ".4g"), " to ",
+                      Num(f"{key}.analysis.intervals.{i}.d_hi", iv["d_hi"], ".4g")],
+                     iv["trend"], "yes" if iv["upwind_is_gradient"] else "no"])
+    rel_rows = []
+    for i, r in enumerate(res["releases"]):
+        sims = [s for s in res["simulated"] if s["d0"] == r["d0"]]
+        simtxt = "; ".join(
+            ("left d >= d_min" if s["left_active_area"] else f"d(T) = {s['d_final']:.4f} m")
+            + f" (theta0 = {s['theta0_deg']:g} deg)" for s in sims)
+        rel_rows.append([Num(f"{key}.releases.{i}.d0", r["d0"], "g", "m"), r["outcome"], simtxt])
+    sec.blocks += [
+        Para(["The lab's wind field is the fit ", Code("eq:fitted_poly"),
+              " in R = r_f/d with r_f = ",
+              Num(f"{key}.analysis.r_f", an["r_f"], "g", "m"), " on the active area d >= ",
+              Num(f"{key}.analysis.d_min", an["d_min"], "g", "m"), ", i.e. R <= ",
+              Num(f"{key}.analysis.R_max", an["R_max"], "g"),
+              ". The critical circles are the exact real roots of v'(R) = 0 "
+              "(sympy.real_roots of a cubic with rational coefficients):"]),
+        Bullets(items),
+        Para(["On a critical circle the Hessian of J has the radial eigenvalue d2v/dd2 and "
+              "the tangential eigenvalue v_d/d = 0: a circle of non-isolated critical points, "
+              "not a peak. Monotonicity of v in d, and whether the upwind direction -w "
+              "(towards the fan) is the direction of grad J:"]),
+        Table(["d range [m]", "v as d grows", "upwind = grad J direction"], rows),
+        Para(["Non-physical parts of the fit: v = 0 at d = ",
+              Num(f"{key}.analysis.d_zero", an["d_zero"], ".4g", "m"),
+              " and v < 0 beyond (v tends to ", Num(f"{key}.analysis.v_far", an["v_far"], "g",
+                                                    "m/s"),
+              " far away); inside d_min the fit was not measured and grows without bound "
+              "(v(d_min) = ", Num(f"{key}.analysis.v_at_d_min", an["v_at_d_min"], ".4g", "m/s"),
+              "). The largest v on the active area is ",
+              Num(f"{key}.analysis.v_max_active", an["v_max_active"], ".4g", "m/s"), " at d = ",
+              Num(f"{key}.analysis.d_of_v_max", an["d_of_v_max"], ".4g", "m"),
+              "; the interior maxima are the ridge circle(s) listed above, so the fitted field "
+              "has no maximum at the fan."]),
+        Para(["Gradient ascent on this field. Along eq:closed_loop, d' = k1 v_d <r_hat, v>^2 "
+              "(the SymPy residual of this identity is ",
+              "0" if res["radial_identity"] else "NOT 0",
+              "), so d moves with the sign of v_d: a robot released beyond the valley ends on "
+              "the ridge d = ",
+              Num(f"{key}.ridge_d", sec.results["ridge_d"], ".4f", "m"),
+              ", never at the fan; one released inside the valley d = ",
+              Num(f"{key}.valley_d", sec.results["valley_d"], ".4f", "m"),
+              " leaves the active area towards the fan. Predicted and simulated (",
+              *joined([[f"{k} = ", Num(f"{key}.params.{k}", v, "g")]
+                       for k, v in res["params"].items()]),
+              ", Sec. VI.B; CVODES) outcomes ",
+              "agree" if res["agree"] else "DISAGREE", ":"]),
+        Table(["release d0", "predicted", "simulated (eq:closed_loop)"], rel_rows),
+        Para(["The sensors measure the airflow w (away from the fan); taking grad J along "
+              "-w is right on ", Num(f"{key}.sign_relation.agree_fraction",
+                                     res["sign_relation"]["agree_fraction"], ".1%"),
+              " of the active area within ",
+              Num(f"{key}.sign_relation.map_half_width", MAP_HALF_WIDTH, "g", "m"),
+              " of the fan and wrong (opposite) on ",
+              Num(f"{key}.sign_relation.fail_fraction", res["sign_relation"]["fail_fraction"],
+                  ".1%"),
+              *([", the ring "] + joined(
+                  [[Num(f"{key}.sign_relation.fail_ring.{j}.0", lo, ".4g"), " m < d < ",
+                    Num(f"{key}.sign_relation.fail_ring.{j}.1", hi, ".4g", "m")]
+                   for j, (lo, hi) in enumerate(res["sign_relation"]["fail_ring"])], " and ")
+                + [" where v grows with d (cyan line in the map)."]
+                if res["sign_relation"]["fail_ring"] else ["."])]),
+        Figure("figures/fan_field_maps", caption=[
+            "Fitted fan field eq:fitted_poly (r_f = ", Num(f"{key}.analysis.r_f", an["r_f"], "g",
+                                                           "m"),
+            ", fan at the origin, grey: d < d_min = ",
+            Num(f"{key}.analysis.d_min", an["d_min"], "g", "m"),
+            "). Left: speed v and airflow direction; right: |grad J|, ridge (red) "
+            "and valley (blue) circles, and the boundary where -w and grad J disagree (cyan). "
+            "Made by analysis/fan_field.py."]),
+        Figure("figures/fan_field_profile", caption=[
+            "v against R (grey: the active area) and against d (log scale): the critical "
+            "circles (dashed) and the zero of the fit (dotted). Made by analysis/fan_field.py."]),
+        Equation("v(R) = " + sp.latex(sp.N(v_of_R(FAN_FIT), 6)) + r",\quad R = r_f/d",
+                 "eq:fitted_poly"),
+    ]
+    return sec
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: ``python analysis/fan_field.py [--quick] [--out DIR]``."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="reduced run")
+    p.add_argument("--out", default="fan_field_out", help="output folder")
+    a = p.parse_args(argv)
+    res = run(quick=a.quick, out=a.out)
+    Path(a.out, "fan_field.json").write_text(json.dumps(res, indent=2, default=float) + "\n")
+    print(json.dumps({k: res[k] for k in ("agree", "radial_identity", "sign_relation")}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
