@@ -1,6 +1,6 @@
 """Fig. 'four-w-non', regenerated.
 
-A thin entry point: the work is done by :mod:`sourceseek.report.figures.fig_esc_omega0_parabolic`.
+A thin entry point: the work is done by :mod:`sourceseek.report.figures`.
 Run ``python analysis/fig_esc_omega0_parabolic.py --help`` for the options.
 """
 
@@ -8,8 +8,8 @@ import sys
 
 import matplotlib
 
-from sourceseek.report.figures.fig_esc_omega0_parabolic import main
+from sourceseek.report.figures import figure_main
 
 if __name__ == "__main__":
     matplotlib.use("Agg")  # a script writes files; it never opens a window
-    sys.exit(main())
+    sys.exit(figure_main("esc_omega0_parabolic"))

@@ -1,6 +1,6 @@
 """Fig. 'Trajectories of robot in quadratic map', regenerated.
 
-A thin entry point: the work is done by :mod:`sourceseek.report.figures.fig_esc_trajectories`.
+A thin entry point: the work is done by :mod:`sourceseek.report.figures`.
 Run ``python analysis/fig_esc_trajectories.py --help`` for the options.
 """
 
@@ -8,8 +8,8 @@ import sys
 
 import matplotlib
 
-from sourceseek.report.figures.fig_esc_trajectories import main
+from sourceseek.report.figures import figure_main
 
 if __name__ == "__main__":
     matplotlib.use("Agg")  # a script writes files; it never opens a window
-    sys.exit(main())
+    sys.exit(figure_main("esc_trajectories"))

@@ -1,6 +1,6 @@
 """Fig. 'Trajectories of robot from four different initial positions', regenerated.
 
-A thin entry point: the work is done by :mod:`sourceseek.report.figures.fig_grad_quadratic`.
+A thin entry point: the work is done by :mod:`sourceseek.report.figures`.
 Run ``python analysis/fig_grad_quadratic.py --help`` for the options.
 """
 
@@ -8,8 +8,8 @@ import sys
 
 import matplotlib
 
-from sourceseek.report.figures.fig_grad_quadratic import main
+from sourceseek.report.figures import figure_main
 
 if __name__ == "__main__":
     matplotlib.use("Agg")  # a script writes files; it never opens a window
-    sys.exit(main())
+    sys.exit(figure_main("grad_quadratic"))

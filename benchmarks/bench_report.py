@@ -20,6 +20,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 TARGETS = {"quick": 60.0, "full": 120.0}
 
@@ -52,7 +53,7 @@ def main() -> int:
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}")
     print(f"{'report':8s} {'fresh [s]':>10s} {'cached [s]':>11s} {'target [s]':>11s}  status")
-    result = {}
+    result: dict[str, dict[str, Any]] = {}
     for kind, fresh, cached in rows:
         ok = fresh["exit_status"] == 0 and cached["exit_status"] == 0
         met = fresh["wall_s"] <= TARGETS[kind]

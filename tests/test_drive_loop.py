@@ -161,7 +161,14 @@ def test_through_drive_the_loop_locks_only_below_the_yaw_rate_limit():
 
 
 def test_drive_study_contract():
-    out = L.drive_study([0.6, 2.0], T=80.0)
+    res = L.drive_study([0.6, 2.0], T=80.0)
+    out = res.to_dict()
+    # the attributes are keyed by omega0 itself; to_dict keys them by its formatted value
+    assert res.omega0 == (0.6, 2.0) and list(res.washout) == [0.6, 2.0]
+    assert out["converges_through_drive"] == {
+        f"{w:g}": c for w, c in res.converges_through_drive.items()}
+    assert list(out)[:8] == ["params", "field", "ic", "reading", "T", "source", "drive",
+                             "omega0"]
     for key in ("washout", "controllability_rank", "linearization_at_source",
                 "wheel_speed_peak", "converges_through_drive"):
         assert key in out

@@ -138,7 +138,7 @@ def test_release_outside_the_active_area_is_refused():
 
 def test_simulated_releases_agree_with_the_prediction():
     d0s = (0.6, 0.8, 2.0)
-    sims = simulate_releases(d0s, (0.0, 150.0), T=60.0)
+    sims = [s.to_dict() for s in simulate_releases(d0s, (0.0, 150.0), T=60.0)]
     pred = {r.d0: r for r in release_outcomes(d0s)}
     for s in sims:
         p = pred[s["d0"]]

@@ -1,11 +1,13 @@
-"""The compiled integrators: orders, accuracy against tight references, failures, caches."""
+"""The integrator core: orders, accuracy against tight references, failures, caches, C."""
 
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 import warnings
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -14,9 +16,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from sourceseek.api import resolve_setup
-from sourceseek.codegen import generate as codegen
 from sourceseek.core.errors import IntegrationError, ParameterError
-from sourceseek.numeric import integrators
+from sourceseek.numeric import cbuild, integrators
 from sourceseek.numeric.simulate import (
     Batch,
     broadcast_members,
@@ -86,33 +87,121 @@ def test_steps_scale_as_an_eighth_order_method(esc, esc_ref):
     assert 0.8 < slope_err < 1.2
 
 
-@pytest.mark.parametrize("mode", ["rotation", "call"])
-def test_rk4_kernel_is_fourth_order(esc, esc_ref, mode):
+def _rk4_numpy(c, x0, p, tgrid, nsub):
+    """The samples of rk4_step on NumPy, `nsub` steps per sample interval."""
+    X = [x0]
+    x = x0.copy()
+    for k in range(len(tgrid) - 1):
+        h = (tgrid[k + 1] - tgrid[k]) / nsub
+        for j in range(nsub):
+            x = integrators.rk4_step(lambda t, y: c.rhs(t, y, p), tgrid[k] + j * h, x, h)
+        X.append(x)
+    return np.array(X)
+
+
+def _rk4_casadi(c, x0, p, nsub, compiled=False):
+    """The 200 samples after x0 of rk4_function (sample interval 0.1 s)."""
+    F = integrators.rk4_function(c, nsub, 200)
+    if compiled:
+        F = cbuild.compiled_function(F)
+    return np.asarray(F(x0, np.zeros(1), 0.0, 0.1, p)[2]).T
+
+
+@pytest.mark.parametrize("how", ["casadi", "numpy"])
+def test_rk4_is_fourth_order(esc, esc_ref, how):
     c = esc.compiled
     p = c.parameter_vector(esc.params.values)
     x0 = c.initial_state((-3, 2, math.radians(45)), p)
-    k = integrators.kernel_for(c, trig_mode=mode)
     hs, es = [], []
     for nsub in (8, 16, 32, 64):
-        r = k.run(x0[None], p[None], esc_ref.t, scheme="rk4", nsub=nsub)
+        X = (_rk4_casadi(c, x0, p, nsub) if how == "casadi"
+             else _rk4_numpy(c, x0, p, esc_ref.t, nsub)[1:])
         hs.append(0.1 / nsub)
-        es.append(np.abs(r.x[0] - esc_ref.x).max())
+        es.append(np.abs(X - esc_ref.x[1:]).max())
     assert 3.7 < np.polyfit(np.log(hs), np.log(es), 1)[0] < 4.4
 
 
-def test_casadi_rk4_is_fourth_order_and_matches_the_c_kernel(esc, esc_ref):
+def test_compiled_rk4_is_fourth_order_and_matches_numpy_stepping(esc, esc_ref):
     c = esc.compiled
     p = c.parameter_vector(esc.params.values)
     x0 = c.initial_state((-3, 2, math.radians(45)), p)
     hs, es = [], []
     for nsub in (8, 16, 32):
-        F = integrators.rk4_casadi(c, nsub, 200)
-        X = np.asarray(F(x0, np.zeros(1), 0.0, 0.1, p)[2]).T
+        X = _rk4_casadi(c, x0, p, nsub, compiled=True)
         hs.append(0.1 / nsub)
         es.append(np.abs(X - esc_ref.x[1:]).max())
-        r = integrators.kernel_for(c).run(x0[None], p[None], esc_ref.t, scheme="rk4", nsub=nsub)
-        assert np.allclose(X, r.x[0, 1:], rtol=1e-11, atol=1e-11)
+        assert np.allclose(X, _rk4_numpy(c, x0, p, esc_ref.t, nsub)[1:], rtol=1e-11,
+                           atol=1e-11)
     assert 3.7 < np.polyfit(np.log(hs), np.log(es), 1)[0] < 4.4
+
+
+def test_method_rk4_is_eight_steps_of_the_one_rk4(esc):
+    c = esc.compiled
+    tr = integrate(c, (-3, 2, 45), esc.params.values, 20.0, samples=201, method="rk4")
+    assert tr.solver["method"] == "rk4" and tr.solver["steps_per_sample"] == 8
+    assert tr.solver["n_steps"] == 8 * 200 and tr.solver["n_rhs"] == 4 * 8 * 200
+    p = c.parameter_vector(esc.params.values)
+    x0 = c.initial_state((-3, 2, math.radians(45)), p)
+    assert np.allclose(tr.x[1:], _rk4_numpy(c, x0, p, tr.t, 8)[1:], rtol=1e-11, atol=1e-11)
+
+
+def test_rk4_step_is_generic():
+    """The same step on floats, NumPy columns and CasADi symbols."""
+    def f(t, x):
+        return -2.0 * x + t
+
+    a = integrators.rk4_step(f, 0.5, 1.5, 0.1)
+    b = integrators.rk4_step(f, 0.5, np.array([[1.5, 1.5]]), 0.1)
+    x = ca.SX.sym("x")
+    g = ca.Function("g", [x], [integrators.rk4_step(f, 0.5, x, 0.1)])
+    assert b.tolist() == [[a, a]] and math.isclose(float(g(1.5)), a, rel_tol=1e-14)
+    exact = 0.25 + 1.25 * math.exp(-0.2) + 0.05 - 0.25 * (1 - math.exp(-0.2))
+    assert abs(a - exact) < 1e-5  # local error ~ (2h)^5 / 120
+
+
+# --- the C kernel: one source file, warning-free, status codes from one table ----------
+
+
+@pytest.mark.skipif(cbuild.find_c_compiler() is None, reason="no C compiler")
+@pytest.mark.parametrize("law, field", [("esc", "quadratic"), ("gradient", "-log(z1) - z2**2")])
+def test_kernel_compiles_without_warnings(law, field, tmp_path):
+    setup = resolve_setup(law, field)
+    for mode in integrators.TRIG_MODES:
+        src = tmp_path / f"{mode}.c"
+        src.write_text(integrators.kernel_spec(setup.compiled, trig_mode=mode).source)
+        cmd = [cbuild.find_c_compiler(), *integrators.KERNEL_FLAGS, "-Werror",
+               "-o", str(tmp_path / f"{mode}.so"), str(src), "-lm"]
+        r = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        assert r.returncode == 0 and "warning" not in r.stderr, r.stderr[-3000:]
+    assert {"-Wall", "-Wextra"} <= set(integrators.KERNEL_FLAGS)
+
+
+def test_stepper_c_is_a_file_read_into_every_kernel(esc, tmp_path, monkeypatch):
+    c_file = Path(integrators.__file__).with_name("stepper.c")
+    assert integrators.STEPPER_C == c_file and c_file.is_file()
+    spec = integrators.kernel_spec(esc.compiled)
+    assert c_file.read_text() in spec.source
+    # the cache key (the hash of the source) changes with the file's content
+    other = tmp_path / "stepper.c"
+    other.write_text(c_file.read_text() + "\n/* changed */\n")
+    monkeypatch.setattr(integrators, "STEPPER_C", other)
+    assert integrators.kernel_spec(esc.compiled).digest != spec.digest
+
+
+def test_status_codes_are_one_table(esc):
+    """The C constants are written from STATUS; the C uses no bare status number."""
+    src = integrators.kernel_spec(esc.compiled).source
+    for code, cause in integrators.STATUS.items():
+        name = "SS_STATUS_" + cause.upper().replace("-", "_")
+        assert f"#define {name} {code}\n" in src
+        assert integrators.status_code(cause) == code
+    c_text = integrators.STEPPER_C.read_text()
+    for cause in integrators.STATUS.values():
+        assert "SS_STATUS_" + cause.upper().replace("-", "_") in c_text
+    assert re.search(r"lane_end\(L, J, \d", c_text) is None
+    for check in ("check_state", "check_guards"):
+        body = c_text.split(f"static inline int {check}(")[1].split("\n}\n")[0]
+        assert re.search(r"return \d", body) is None
 
 
 @pytest.mark.parametrize("law, field, ic, reading, T", [
@@ -275,7 +364,7 @@ def _run_isolated(code: str, env: dict) -> dict:
 
 _SNIPPET = """
 import json, warnings
-from sourceseek.codegen import generate as codegen
+from sourceseek.numeric import cbuild
 from sourceseek.api import resolve_setup
 from sourceseek.numeric.simulate import integrate
 s = resolve_setup("gradient", "quadratic")
@@ -283,7 +372,7 @@ with warnings.catch_warnings(record=True) as w:
     warnings.simplefilter("always")
     tr = integrate(s.compiled, (4, 3, 30), s.params.values, 5.0, samples=6, method="dop853")
 print(json.dumps({"compiled": tr.solver.get("compiled"), "method": tr.solver["method"],
-                  "n": codegen.COMPILATIONS["count"], "warnings": list(tr.warnings),
+                  "n": cbuild.COMPILATIONS["count"], "warnings": list(tr.warnings),
                   "py_warnings": [str(x.message) for x in w], "z": tr.x[-1].tolist()}))
 """
 
@@ -314,14 +403,14 @@ def test_compiled_function_matches_the_interpreted(tmp_path, monkeypatch):
     monkeypatch.setenv("SOURCESEEK_CACHE", str(tmp_path))
     x = ca.SX.sym("x", 2)
     f = ca.Function("ss_test_f", [x], [ca.vertcat(ca.sin(x[0]) * x[1], x[0] ** 3)])
-    g = codegen.compiled_function(f)
+    g = cbuild.compiled_function(f)
     v = np.array([0.3, -1.7])
     assert np.allclose(np.asarray(g(v)).ravel(), np.asarray(f(v)).ravel(), rtol=1e-15)
     monkeypatch.setenv("SOURCESEEK_CC", "none")
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
-        assert codegen.compiled_function(f) is f
-    assert any(issubclass(x.category, codegen.CompilerWarning) for x in w)
+        assert cbuild.compiled_function(f) is f
+    assert any(issubclass(x.category, cbuild.CompilerWarning) for x in w)
 
 
 @given(z1=st.floats(-8, 8), z2=st.floats(-8, 8), th=st.floats(-360, 360),

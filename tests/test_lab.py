@@ -56,9 +56,9 @@ def test_sensor_esc_loop_converges_to_the_models_closed_loop(washout_init):
 
 def test_fixed_seed_reproduces_a_monte_carlo_run_exactly():
     kw = dict(omega0s=(0.4, 1.5), runs=3, T=8.0)
-    a = monte_carlo("esc", seed=11, **kw).as_dict()
-    b = monte_carlo("esc", seed=11, **kw).as_dict()
-    c = monte_carlo("esc", seed=12, **kw).as_dict()
+    a = monte_carlo("esc", seed=11, **kw).to_dict()
+    b = monte_carlo("esc", seed=11, **kw).to_dict()
+    c = monte_carlo("esc", seed=12, **kw).to_dict()
     assert json.dumps(a) == json.dumps(b)
     assert json.dumps(a["runs"]) != json.dumps(c["runs"])
     g1 = monte_carlo("gradient", seed=3, runs=3, T=5.0)

@@ -128,8 +128,8 @@ def test_readings():
             parse_reading_assignments(bad)
 
 
-def test_parameter_set_as_dict_roundtrip():
-    d = get_parameter_set("grad_cubic_c").as_dict()
+def test_parameter_set_to_dict_roundtrip():
+    d = get_parameter_set("grad_cubic_c").to_dict()
     assert d["values"] == {"k1": 0.1, "k2": 5.0} and d["T"] == 500.0
     ps = ParameterSet("x", "gradient", {"k1": 2, "k2": 3}, "quadratic")
     assert math.isclose(ps["k1"], 2.0)

@@ -19,7 +19,7 @@ def test_reading_grid_has_every_reading_the_law_uses_paper_first():
     g = R.reading_grid("gradient")
     assert [r.grad_perp for r in g] == ["minus90", "plus90"]
     e = R.reading_grid("esc")
-    assert len(e) == 8 and len({tuple(r.as_dict().items()) for r in e}) == 8
+    assert len(e) == 8 and len({tuple(r.to_dict().items()) for r in e}) == 8
     assert e[0] == Reading().resolved("esc")
     assert all(r.grad_perp != "section" for r in e)
     with pytest.raises(ParameterError):
@@ -59,16 +59,16 @@ def test_moving_average_is_exact_where_it_must_be():
 def test_gradient_run_reaches_the_source_and_is_memoized():
     ps = R.parameter_set("grad_quadratic_b")
     rd = Reading().resolved("gradient")
-    rec = R.simulate_run("gradient", "quadratic", ps, (4, 3, 30), rd, 100.0)
+    rec = R.simulate_run("gradient", "quadratic", ps, (4, 3, 30), reading=rd, T=100.0)
     assert rec.ok and rec.reached("settle") and rec.reached("first_entry")
     assert 0 < rec.ts("first_entry") <= rec.ts("settle") < 100
     assert rec.d_final < 1e-6 * rec.d0
-    assert R.simulate_run("gradient", "quadratic", ps, (4, 3, 30), rd, 100.0) is rec
+    assert R.simulate_run("gradient", "quadratic", ps, (4, 3, 30), reading=rd, T=100.0) is rec
 
 
 def test_blow_up_is_a_result_with_cause_and_time():
     ps = R.parameter_set("esc_quadratic")
-    rec = R.simulate_run("esc", "quadratic", ps, (-7, 6, 90), Reading(), ps.T)
+    rec = R.simulate_run("esc", "quadratic", ps, (-7, 6, 90), reading=Reading(), T=ps.T)
     assert rec.status == "blow-up" and not rec.ok
     assert 0.29 < rec.failure_time < 0.30
     assert math.isinf(rec.ts("first_entry")) and not rec.reached()
@@ -80,9 +80,10 @@ def test_blow_up_is_a_result_with_cause_and_time():
 def test_extension_measures_a_censored_settling_time():
     ps = R.parameter_set("esc_quadratic").with_values(omega0=3.0)
     rd = Reading(dither_amplitude="a", washout_init="steady")
-    short = R.simulate_run("esc", "quadratic", ps, (6, 8, 30), rd, 20.0)
+    short = R.simulate_run("esc", "quadratic", ps, (6, 8, 30), reading=rd, T=20.0)
     assert short.ok and not short.reached("first_entry")
-    ext = R.simulate_run("esc", "quadratic", ps, (6, 8, 30), rd, 20.0, extend_to=400.0)
+    ext = R.simulate_run("esc", "quadratic", ps, (6, 8, 30), reading=rd, T=20.0,
+                         extend_to=400.0)
     assert ext.T > 20.0 and ext.T_requested == 20.0 and ext.reached("first_entry")
     assert ext.ts("first_entry") > 20.0
 
@@ -90,12 +91,12 @@ def test_extension_measures_a_censored_settling_time():
 def test_oscillation_and_average_of_the_esc_loop():
     ps = R.parameter_set("esc_quadratic")
     rd = Reading(washout_init="steady")
-    rec = R.simulate_run("esc", "quadratic", ps, (6, 8, 30), rd, ps.T)
+    rec = R.simulate_run("esc", "quadratic", ps, (6, 8, 30), reading=rd, T=ps.T)
     # under the printed dither a*omega0 the robot circles the source at radius ~ k1 a
     assert rec.oscillation is not None and 0.1 < rec.oscillation < 1.0
     assert rec.d_avg_final < rec.d_final
     slow = R.simulate_run("esc", "quadratic", ps.with_values(omega0=60.0), (6, 8, 30),
-                          Reading(dither_amplitude="a", washout_init="steady"), 50.0)
+                          reading=Reading(dither_amplitude="a", washout_init="steady"), T=50.0)
     assert slow.oscillation < 0.1 * rec.oscillation  # dither a: amplitude ~ a / omega0
 
 
@@ -106,8 +107,8 @@ def test_oscillation_and_average_of_the_esc_loop():
 def test_metrics_do_not_move_when_the_tolerance_is_tightened(law, name, ic, rd):
     ps = R.parameter_set(name)
     T = min(ps.T, 100.0)
-    a = R.simulate_run(law, ps.field, ps, ic, rd, T)
-    b = R.simulate_run(law, ps.field, ps, ic, rd, T, rtol=R.STUDY_RTOL / 100,
+    a = R.simulate_run(law, ps.field, ps, ic, reading=rd, T=T)
+    b = R.simulate_run(law, ps.field, ps, ic, reading=rd, T=T, rtol=R.STUDY_RTOL / 100,
                        atol=R.STUDY_ATOL / 100)
     for k in ("first_entry", "settle"):
         assert abs(a.ts(k) - b.ts(k)) < 1e-3
@@ -139,7 +140,7 @@ def test_figure_registry():
         assert (repo_root() / "analysis" / f"{spec.script}.py").is_file()  # and its entry point
         for p in spec.parameter_sets:
             R.parameter_set(p)
-        json.dumps(spec.as_dict())
+        json.dumps(spec.to_dict())
     with pytest.raises(UnknownNameError):
         R.get_figure("fig_nothing")
 
@@ -219,7 +220,7 @@ def test_runs_are_shared_between_processes_through_the_memo_folder(tmp_path, mon
     ps = R.parameter_set("grad_quadratic_a")
     ics = [(-7.0, 6.0, 90.0), (6.0, 8.0, 30.0)]
     R.clear_memo()
-    first = R.run_many("gradient", "quadratic", ps, ics, Reading(), 5.0)
+    first = R.run_many("gradient", "quadratic", ps, ics, reading=Reading(), T=5.0)
     assert len(list(tmp_path.glob("*.pkl"))) == 2
     R.clear_memo()
     import sourceseek.numeric.sweep as sweep_mod
@@ -228,7 +229,7 @@ def test_runs_are_shared_between_processes_through_the_memo_folder(tmp_path, mon
         raise AssertionError("integrated again")
 
     monkeypatch.setattr(sweep_mod, "sweep", no_integration)
-    again = R.run_many("gradient", "quadratic", ps, ics, Reading(), 5.0)
+    again = R.run_many("gradient", "quadratic", ps, ics, reading=Reading(), T=5.0)
     assert [r.ts("first_entry") for r in again] == [r.ts("first_entry") for r in first]
     assert [r.d_final for r in again] == [r.d_final for r in first]
     assert type(again[0].params) is type(first[0].params)
@@ -238,7 +239,7 @@ def test_runs_are_shared_between_processes_through_the_memo_folder(tmp_path, mon
             "from sourceseek.studies import sec5 as R\n"
             "from sourceseek.core.readings import Reading\n"
             "r = R.run_many('gradient', 'quadratic', R.parameter_set('grad_quadratic_a'), "
-            f"{ics!r}, Reading(), 5.0)\nprint(repr([x.d_final for x in r]))")
+            f"{ics!r}, reading=Reading(), T=5.0)\nprint(repr([x.d_final for x in r]))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.strip()
     assert out == repr([r.d_final for r in first])
@@ -250,6 +251,6 @@ def test_without_the_memo_folder_nothing_is_written(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     R.clear_memo()
     R.run_many("gradient", "quadratic", R.parameter_set("grad_quadratic_a"),
-               [(-7.0, 6.0, 90.0), (1.0, 1.0, 0.0)], Reading(), 2.0)
+               [(-7.0, 6.0, 90.0), (1.0, 1.0, 0.0)], reading=Reading(), T=2.0)
     assert not list(tmp_path.iterdir())
     R.clear_memo()

@@ -26,7 +26,9 @@ FNS = controllers()
 FAN = fan_functions()
 AN = analyze_fan()
 VALLEY = [c.d for c in AN.active_critical if c.kind == "minimum"][0]
-RIDGE = AN.ridge().d
+_RIDGE = AN.ridge()
+assert _RIDGE is not None  # the fan field has a ridge (a circle of maxima)
+RIDGE = _RIDGE.d
 
 
 def _estimate_world(cfg, d, phi, theta, step=1e-2):

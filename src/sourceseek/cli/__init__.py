@@ -11,11 +11,15 @@ where the verb says so.
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
+import os
 import pkgutil
 import sys
+from collections.abc import Collection, Sequence
 
 from sourceseek import __version__
+from sourceseek.core.env import validate_environment
 from sourceseek.core.errors import SourceseekError
 
 __all__ = ["main"]
@@ -40,8 +44,21 @@ def _commands():
     return sorted(mods, key=lambda m: (getattr(m, "ORDER", 100), m.NAME))
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``sourceseek`` with every discovered verb."""
+def build_parser(verbs: Collection[str] | None = None) -> argparse.ArgumentParser:
+    """The argument parser of ``sourceseek``.
+
+    Parameters
+    ----------
+    verbs : collection of str, optional
+        The verbs whose options are added (default: every verb). Every verb is
+        listed in the help either way; a verb's options, and the library modules
+        they need, are loaded only for the verbs named here, so that
+        ``sourceseek --version`` and ``sourceseek VERB`` import only what they use.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+    """
     parser = _Parser(
         prog="sourceseek",
         description="Machine-checked analysis of the paper 'Source Seeking Control of Unicycle "
@@ -52,9 +69,15 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="verb", metavar="VERB", parser_class=_Parser)
     for mod in _commands():
         p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.__doc__)
-        mod.add_arguments(p)
+        if verbs is None or mod.NAME in verbs:
+            mod.add_arguments(p)
         p.set_defaults(_run=mod.run)
     return parser
+
+
+def _chosen_verb(argv: Sequence[str]) -> str | None:
+    """The verb of a command line: its first word that is not an option (None if none)."""
+    return next((a for a in argv if not a.startswith("-")), None)
 
 
 #: Options whose value is a field expression, which often starts with "-" (e.g. -z1**2-z2**2).
@@ -79,14 +102,18 @@ def _join_expression_values(argv: list[str]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``sourceseek`` command; returns the exit status."""
-    parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
+    verb = _chosen_verb(argv)
+    parser = build_parser(verbs=() if verb is None else (verb,))
     args = parser.parse_args(_join_expression_values(argv))
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2
     try:
-        return int(args._run(args) or 0)
+        validate_environment()
+        status = int(args._run(args) or 0)
+        sys.stdout.flush()  # a full disk or a closed pipe shows here, inside the guard
+        return status
     except SourceseekError as exc:
         msg = str(exc).replace("\n", " ")
         sys.stderr.write(f"sourceseek: error: {msg}\n")
@@ -94,6 +121,44 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("sourceseek: interrupted\n")
         return 130
+    except BrokenPipeError:  # the reader went away (`sourceseek ... | head`): stop quietly
+        _detach_stdout()
+        return EXIT_BROKEN_PIPE
+    except OSError as exc:
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            _detach_stdout()
+            sys.stderr.write(f"sourceseek: error: no space left on the device "
+                             f"({exc.filename or 'standard output'})\n")
+            return EXIT_INTERNAL
+        return _internal_error(exc)
+    except Exception as exc:  # the net under every cause fixed at its place
+        return _internal_error(exc)
+
+
+#: Exit status of an unexpected error (also a full disk), and of a closed standard output.
+EXIT_INTERNAL = 1
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, as a shell reports a program killed by the pipe
+
+
+def _detach_stdout() -> None:
+    """Point standard output at /dev/null, so that the interpreter's last flush is quiet."""
+    try:
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, sys.stdout.fileno())
+        os.close(fd)
+    except (OSError, ValueError):
+        pass
+
+
+def _internal_error(exc: BaseException) -> int:
+    """One line for an unexpected exception; its traceback only with ``SOURCESEEK_DEBUG=1``."""
+    if os.environ.get("SOURCESEEK_DEBUG") == "1":
+        raise exc
+    why = str(exc).splitlines()[0] if str(exc) else ""
+    sys.stderr.write(f"sourceseek: internal error: {type(exc).__name__}"
+                     f"{': ' + why if why else ''} (a bug: rerun with SOURCESEEK_DEBUG=1 for "
+                     "the traceback)\n")
+    return EXIT_INTERNAL
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -5,17 +5,17 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
-import tempfile
-from pathlib import Path
 
-from sourceseek.core.errors import ParameterError, SourceseekError
-from sourceseek.core.params import parse_number, parse_set_assignments
+from sourceseek.core.errors import ParameterError
+from sourceseek.core.outputs import atomic_write
+from sourceseek.core.params import SETTABLE, parse_number, parse_set_assignments
 from sourceseek.core.readings import parse_reading_assignments
+from sourceseek.report.figsave import write_figure
 
 __all__ = [
     "add_force_option",
+    "refuse_empty",
     "add_model_options",
     "atomic_write",
     "emit_json",
@@ -24,6 +24,7 @@ __all__ = [
     "positive_int",
     "positive_number",
     "warn",
+    "write_figure",
 ]
 
 
@@ -58,11 +59,22 @@ def add_model_options(p: argparse.ArgumentParser, *, params: bool = True) -> Non
                        help="a parameter set of the paper by name (default: the paper's set "
                             "for the law and field)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a parameter (k1, k2, a, h, C_z1, C_z2, omega0, c1, c2, J_star, "
-                        "z1_star, z2_star); repeatable")
+                   help=f"override a parameter ({', '.join(SETTABLE)}); repeatable")
     p.add_argument("--reading", action="append", default=[], metavar="KEY=VALUE",
                    help="choose a reading of the text (grad_perp=section|minus90|plus90, "
                         "dither_amplitude=a_omega0|a, washout_init=rest|steady); repeatable")
+
+
+def refuse_empty(option: str, value: str | None, what: str) -> None:
+    """Refuse an option given an empty value (``--plot ""``): it is never dropped silently.
+
+    Raises
+    ------
+    ParameterError
+        If `value` is the empty (or blank) string.
+    """
+    if value is not None and not value.strip():
+        raise ParameterError(f"{option} needs {what}, got an empty value")
 
 
 def add_force_option(p: argparse.ArgumentParser) -> None:
@@ -122,63 +134,3 @@ def emit_json(obj) -> None:
 def warn(message: str) -> None:
     """Print a one-line warning on standard error."""
     sys.stderr.write(f"sourceseek: warning: {message}\n")
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def atomic_write(path: str | os.PathLike, data: str | bytes) -> None:
-    """Write `data` to `path` via a temporary file and a rename.
-
-    Raises
-    ------
-    SourceseekError
-        If the folder is missing or not writable, or the disk is full.
-    """
-    target = Path(path)
-    mode = "wb" if isinstance(data, bytes) else "w"
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent or ".")
-        with os.fdopen(fd, mode) as fh:
-            fh.write(data)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a user's file follows the umask
-        os.replace(tmp, target)
-    except OSError as exc:
-        try:
-            os.unlink(tmp)  # type: ignore[possibly-undefined]
-        except (OSError, UnboundLocalError):
-            pass
-        raise SourceseekError(f"cannot write {target}: {exc.strerror or exc}") from None
-
-
-def write_figure(fig, *paths: str | os.PathLike, force: bool = False) -> None:
-    """Write `fig` to each of `paths` atomically, then close it.
-
-    Each file is rendered in the format its suffix names, with a tight bounding box.
-    Before anything is written, every path is checked by
-    :func:`sourceseek.core.outputs.check_output_files`.
-
-    Raises
-    ------
-    SourceseekError
-        As :func:`atomic_write`; :class:`~sourceseek.core.outputs.OutputExistsError` when a
-        path holds a file of another kind (unless `force`).
-    """
-    import io
-
-    import matplotlib.pyplot as plt
-
-    from sourceseek.core.outputs import check_output_files
-
-    try:
-        check_output_files(paths, force=force)
-        for path in paths:
-            buf = io.BytesIO()
-            fig.savefig(buf, format=str(path).rsplit(".", 1)[-1].lower(), dpi=150,
-                        bbox_inches="tight")
-            atomic_write(path, buf.getvalue())
-    finally:
-        plt.close(fig)

@@ -17,7 +17,6 @@ import sys
 
 from sourceseek.cli._common import emit_json, warn
 from sourceseek.core.params import parse_set_assignments
-from sourceseek.studies.audit import claim_ids, get_claim, run_audit
 
 NAME = "audit"
 HELP = "test every claim of the paper under every reading and print the verdicts"
@@ -27,6 +26,7 @@ ORDER = 70
 def add_arguments(p):
     """Options of ``sourceseek audit``."""
     from sourceseek.numeric.sweep import add_scheduler_option
+    from sourceseek.studies.audit import claim_ids
 
     add_scheduler_option(p)
     p.add_argument("--json", action="store_true",
@@ -43,6 +43,7 @@ def add_arguments(p):
 
 def run(args) -> int:
     """Run the audit and print it."""
+    from sourceseek.studies.audit import get_claim, run_audit
     from sourceseek.studies.sec5 import use_scheduler
 
     use_scheduler(args.scheduler)

@@ -17,12 +17,12 @@ from sourceseek.cli._common import (
     model_options,
     number,
     positive_number,
+    refuse_empty,
     warn,
     write_figure,
 )
 from sourceseek.core.errors import ParameterError
 from sourceseek.core.outputs import check_output_file
-from sourceseek.studies.averaging_error import DEFAULT_OMEGA0, averaging_error_sweep
 
 NAME = "averaging"
 HELP = "averaging error of the ESC loop vs omega0: paper's and corrected averaged models"
@@ -48,9 +48,12 @@ def add_arguments(p):
 
 def run(args) -> int:
     """Run the sweep."""
+    from sourceseek.studies.averaging_error import DEFAULT_OMEGA0, averaging_error_sweep
+
     values, reading = model_options(args)
     if "omega0" in values:
         raise ParameterError("use --omega0 W ... for the dither frequencies, not --set omega0")
+    refuse_empty("--plot", args.plot, "a file name")
     if args.plot and not args.plot.lower().endswith((".png", ".pdf", ".svg")):
         raise ParameterError(f"--plot {args.plot!r}: the file must end in .png, .pdf or .svg")
     if args.plot:

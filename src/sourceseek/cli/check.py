@@ -19,12 +19,14 @@ from __future__ import annotations
 
 import math
 from fractions import Fraction
+from typing import Any, cast
 
 from sourceseek.cli._common import emit_json, number, positive_int
 from sourceseek.core.readings import parse_reading_assignments
-from sourceseek.numeric.certify import CLAIMS, METHODS
-from sourceseek.studies.claims import check_field, make_region
-from sourceseek.symbolic.fields import get_field
+
+#: Defaults of the two methods' budgets (each option applies to its method only).
+DEFAULT_MAX_BOXES = 20000
+DEFAULT_GRID_POINTS = 101
 
 NAME = "check"
 HELP = "certify V-dot <= 0, the LaSalle conditions and the propositions' hypotheses for a field"
@@ -48,6 +50,8 @@ def _outward(lo: Fraction, hi: Fraction) -> tuple[float, float]:
 
 def add_arguments(p):
     """Options of ``sourceseek check``."""
+    from sourceseek.numeric.certify import METHODS
+
     p.add_argument("--field", required=True, metavar="NAME_OR_EXPR",
                    help="a field of the paper (quadratic, quadratic_general, cubic_valley, "
                         "parabolic_valley, fan) or an expression in z1, z2")
@@ -56,10 +60,11 @@ def add_arguments(p):
                         "excluded)")
     p.add_argument("--method", choices=list(METHODS), default="interval",
                    help="interval (proves or refutes; default) or grid (only refutes)")
-    p.add_argument("--max-boxes", type=positive_int, default=20000, metavar="N",
-                   help="interval budget per check (default 20000)")
-    p.add_argument("--grid-points", type=positive_int, default=101, metavar="N",
-                   help="grid points per axis for --method grid (default 101)")
+    p.add_argument("--max-boxes", type=positive_int, metavar="N",
+                   help=f"interval budget per check, for --method interval (default "
+                        f"{DEFAULT_MAX_BOXES})")
+    p.add_argument("--grid-points", type=positive_int, metavar="N",
+                   help=f"grid points per axis, for --method grid (default {DEFAULT_GRID_POINTS})")
     p.add_argument("--reading", action="append", default=[], metavar="KEY=VALUE",
                    help="a reading of the text (grad_perp=minus90|plus90 changes the sign of "
                         "rho in the LaSalle step, not the verdicts)")
@@ -69,6 +74,9 @@ def add_arguments(p):
 def run(args) -> int:
     """Run the checks and print them."""
     from sourceseek.core.errors import ParameterError
+    from sourceseek.numeric.certify import CLAIMS
+    from sourceseek.studies.claims import check_field, make_region
+    from sourceseek.symbolic.fields import get_field
 
     fld = get_field(args.field)
     region = None
@@ -77,17 +85,25 @@ def run(args) -> int:
         if not r[0] < r[1] or not r[2] < r[3]:
             raise ParameterError("region: need Z1MIN < Z1MAX and Z2MIN < Z2MAX")
         region = make_region(fld, (*_outward(r[0], r[1]), *_outward(r[2], r[3])))
-    if args.grid_points < 3:
+    # an option that the chosen method does not use is refused, never dropped
+    if args.method == "interval" and args.grid_points is not None:
+        raise ParameterError("--grid-points applies to --method grid only")
+    if args.method == "grid" and args.max_boxes is not None:
+        raise ParameterError("--max-boxes applies to --method interval only")
+    grid_points = DEFAULT_GRID_POINTS if args.grid_points is None else args.grid_points
+    if grid_points < 3:
         raise ParameterError("--grid-points must be at least 3")
-    res = check_field(fld, region, args.method, max_boxes=args.max_boxes,
-                      grid_n=args.grid_points, reading=parse_reading_assignments(args.reading))
-    d = res.as_dict()
+    res = check_field(fld, region, args.method,
+                      max_boxes=DEFAULT_MAX_BOXES if args.max_boxes is None else args.max_boxes,
+                      grid_n=grid_points, reading=parse_reading_assignments(args.reading))
+    d = res.to_dict()
     if args.json:
         emit_json(d)
         return 0
     print(f"field {d['field']}: J = {d['expression']}")
     print(f"region {res.region.describe()}, method {res.method}")
-    for name, c in d["checks"].items():
+    checks = cast(dict[str, dict[str, Any]], d["checks"])  # CheckResult.to_dict() per claim
+    for name, c in checks.items():
         tag = "" if name in CLAIMS else "  (Prop. 2)"
         margin = "" if c["margin"] is None else f"  margin {c['margin']:.6g}"
         print(f"  {c['status']:>18}  {name}{tag}{margin}")

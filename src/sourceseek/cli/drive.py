@@ -26,6 +26,7 @@ from sourceseek.cli._common import (
     number,
     positive_int,
     positive_number,
+    refuse_empty,
     warn,
 )
 from sourceseek.core.errors import ParameterError, SourceseekError
@@ -90,6 +91,7 @@ def run(args) -> int:
             raise ParameterError(f"--omega0 {w:g}: above the wheel loop's Nyquist frequency "
                                  f"pi/T_s = {nyq:g} rad/s")
     plot_dir = None
+    refuse_empty("--plot", args.plot, "a folder name")
     if args.plot:
         plot_dir = Path(args.plot)
         if plot_dir.exists() and not plot_dir.is_dir():
@@ -98,9 +100,10 @@ def run(args) -> int:
         from sourceseek.report.sections.drive_study import FIGURES as figures
         check_output_files((plot_dir / f"{n}.{ext}" for n in figures for ext in ("png", "pdf")),
                            force=args.force)
-    out = drive_study(args.omega0, params=args.params, field=args.field, ic=tuple(args.ic),
+    res = drive_study(args.omega0, params=args.params, field=args.field, ic=tuple(args.ic),
                       reading=reading, set_values=values, T=args.T, drive=dv,
                       substeps=args.substeps)
+    out = res.to_dict()
     if plot_dir is not None:
         from sourceseek.report.sections.drive_study import plot_study
 
@@ -108,7 +111,7 @@ def run(args) -> int:
             plot_dir.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise SourceseekError(f"cannot create {plot_dir}: {exc.strerror}") from None
-        plot_study(out, plot_dir)
+        plot_study(out, plot_dir, force=args.force)
     from sourceseek.api import warnings_for
 
     out["warnings"] = warnings_for("esc", args.field, params=args.params, set_values=values,

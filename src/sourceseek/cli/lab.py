@@ -22,10 +22,12 @@ from sourceseek.cli._common import (
     number,
     positive_int,
     positive_number,
+    refuse_empty,
     warn,
     write_figure,
 )
 from sourceseek.core.errors import ParameterError, SourceseekError
+from sourceseek.core.params import FIELD_PARAMETERS
 
 NAME = "lab"
 HELP = "simulate the sensor-driven laws in the lab's fan field (Monte Carlo, T_s)"
@@ -54,10 +56,10 @@ def add_arguments(p):
                    help="annulus of initial distances to the fan [m] (default 2.5 5)")
     p.add_argument("--ideal-sensors", action="store_true",
                    help="switch off noise, hysteresis, nonlinearity and quantization")
-    p.add_argument("--sign-relation", choices=["against", "along"], default="against",
+    p.add_argument("--sign-relation", choices=["against", "along"],
                    help="gradient law: grad J along the upwind direction (against the airflow, "
                         "default) or along the airflow")
-    p.add_argument("--magnitude", choices=["abs", "signed"], default="abs",
+    p.add_argument("--magnitude", choices=["abs", "signed"],
                    help="gradient law: Delta J as |dirty derivative| (default) or signed")
     p.add_argument("--u-max", type=positive_number, metavar="M_PER_S",
                    help="actuator limit on |u| (default none, the law as printed)")
@@ -78,12 +80,18 @@ def run(args) -> int:
     values, reading = model_options(args)
     if "omega0" in values:
         raise ParameterError("give omega0 with --omega0, not --set")
-    field_keys = [k for k in values if k in ("c1", "c2", "J_star", "z1_star", "z2_star")]
+    field_keys = [k for k in values if k in FIELD_PARAMETERS]
     if field_keys:
         raise ParameterError(f"--set {field_keys[0]}: the lab field is the fitted fan field")
     if args.law == "gradient" and args.omega0:
         raise ParameterError("--omega0 applies to --law esc only")
+    # the sign relation and the magnitude are readings of the gradient law's estimate
+    for opt, val in (("--sign-relation", args.sign_relation), ("--magnitude", args.magnitude)):
+        if args.law == "esc" and val is not None:
+            raise ParameterError(f"{opt} applies to --law gradient only (the ESC law uses the "
+                                 "measured magnitude, not the gradient estimate)")
     plot_dir = None
+    refuse_empty("--plot", args.plot, "a folder name")
     if args.plot:
         plot_dir = Path(args.plot)
         if plot_dir.exists() and not plot_dir.is_dir():
@@ -95,7 +103,8 @@ def run(args) -> int:
         check_output_files(_figure_paths(plot_dir), force=args.force)
     region = Region(*args.region) if args.region else Region()
     base = SensorConfig.ideal() if args.ideal_sensors else SensorConfig()
-    cfg = base.updated(sign_relation=args.sign_relation, magnitude=args.magnitude)
+    cfg = base.updated(sign_relation=args.sign_relation or "against",
+                       magnitude=args.magnitude or "abs")
     omega0s = tuple(args.omega0) if args.omega0 else EXPERIMENT_OMEGA0
     res = monte_carlo(args.law, omega0s=omega0s, runs=args.runs, seed=args.seed, T=args.T,
                       region=region, sensors=cfg, params=values, reading=reading,
@@ -108,7 +117,7 @@ def run(args) -> int:
     if plot_dir is not None:
         _plot(res, plot_dir, force=args.force)
     if args.json:
-        emit_json({**res.as_dict(), "warnings": warnings})
+        emit_json({**res.to_dict(), "warnings": warnings})
         return 0
     _print(res)
     return 0
@@ -117,7 +126,7 @@ def run(args) -> int:
 def _print(res) -> None:
     import numpy as np
 
-    d = res.as_dict()
+    d = res.to_dict()
     print(f"{res.law} law on the fan field, sensors {'ideal' if not res.sensors.noise else 'noisy'}"
           f", seed {res.seed}, reading {d['reading']}")
     print("fan field critical circles: " + ", ".join(

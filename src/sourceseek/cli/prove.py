@@ -5,7 +5,6 @@ Exit status 0 only when every step was verified, 1 when a step failed.
 
 from __future__ import annotations
 
-from sourceseek.api import prove
 from sourceseek.cli._common import emit_json
 from sourceseek.core.readings import parse_reading_assignments
 
@@ -24,6 +23,8 @@ def add_arguments(p):
 
 def run(args) -> int:
     """Run the proof; print its steps."""
+    from sourceseek.api import prove
+
     proof = prove(args.proposition, parse_reading_assignments(args.reading))
     if args.json:
         emit_json(proof.to_dict())

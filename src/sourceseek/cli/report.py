@@ -12,7 +12,6 @@ import shlex
 import sys
 
 from sourceseek.cli._common import add_force_option, positive_int
-from sourceseek.report.build import build_report
 
 NAME = "report"
 HELP = "write the derivation report (proofs, studies, figures, results.json)"
@@ -36,6 +35,8 @@ def add_arguments(p):
 
 def run(args) -> int:
     """Build the report."""
+    from sourceseek.report.build import build_report
+
     def progress(line: str) -> None:
         sys.stderr.write(line + "\n")
         sys.stderr.flush()

@@ -14,8 +14,6 @@ from pathlib import Path
 from sourceseek.cli._common import add_force_option, emit_json
 from sourceseek.core.errors import SourceseekError
 from sourceseek.core.outputs import check_output_files
-from sourceseek.report.figures import run_figure
-from sourceseek.studies.sec5 import figure_names, get_figure
 
 NAME = "reproduce"
 HELP = "regenerate the figures of the paper's simulations (Sec. V)"
@@ -25,6 +23,7 @@ ORDER = 75
 def add_arguments(p):
     """Options of ``sourceseek reproduce``."""
     from sourceseek.numeric.sweep import add_scheduler_option
+    from sourceseek.studies.sec5 import figure_names
 
     add_scheduler_option(p)
     which = p.add_mutually_exclusive_group()
@@ -49,7 +48,8 @@ def _writable(folder: Path) -> None:
 
 def run(args) -> int:
     """Regenerate the figures and print the files written."""
-    from sourceseek.studies.sec5 import use_scheduler
+    from sourceseek.report.figures import run_figure
+    from sourceseek.studies.sec5 import figure_names, get_figure, use_scheduler
 
     use_scheduler(args.scheduler)
     names = [get_figure(n).name for n in args.figure] or figure_names()
@@ -59,7 +59,7 @@ def run(args) -> int:
     check_output_files(targets, force=args.force)
     done = {}
     for name in names:
-        res = run_figure(name, out, quick=args.quick)
+        res = run_figure(name, out, quick=args.quick, force=args.force)
         done[name] = res
         if not args.json:
             for f in res["files"]:

@@ -12,8 +12,8 @@ exceeds the tolerance.
 from __future__ import annotations
 
 import io
+from typing import cast
 
-from sourceseek.api import resolve_setup
 from sourceseek.cli._common import (
     add_force_option,
     add_model_options,
@@ -22,10 +22,10 @@ from sourceseek.cli._common import (
     number,
     positive_int,
     positive_number,
+    refuse_empty,
     warn,
     write_figure,
 )
-from sourceseek.numeric.simulate import DEFAULT_ATOL, DEFAULT_RTOL, METHODS, integrate
 
 NAME = "simulate"
 HELP = "simulate the gradient or ESC closed loop from an initial condition"
@@ -34,6 +34,8 @@ ORDER = 20
 
 def add_arguments(p):
     """Options of ``sourceseek simulate``."""
+    from sourceseek.numeric.simulate import DEFAULT_ATOL, DEFAULT_RTOL, METHODS
+
     p.add_argument("--law", choices=["gradient", "esc"], default="esc", help="control law")
     p.add_argument("--field", default="quadratic", metavar="NAME_OR_EXPR",
                    help="a field of the paper (quadratic, quadratic_general, cubic_valley, "
@@ -47,8 +49,8 @@ def add_arguments(p):
                    help="number of evenly spaced samples from 0 to T (default 2000, >= 2)")
     p.add_argument("--method", choices=list(METHODS), default="dop853",
                    help="integrator: dop853 (compiled adaptive, default), rk4-fixed (compiled, "
-                        "step doubling), cvodes (CasADi/SUNDIALS), rk4 (CasADi, 8 steps per "
-                        "sample, no error control)")
+                        "step doubling), cvodes (CasADi/SUNDIALS), rk4 (the same RK4, 8 steps "
+                        "per sample, no error control)")
     p.add_argument("--rtol", type=positive_number, default=DEFAULT_RTOL,
                    help=f"relative tolerance (default {DEFAULT_RTOL:g})")
     p.add_argument("--atol", type=positive_number, default=DEFAULT_ATOL,
@@ -64,11 +66,15 @@ def add_arguments(p):
 
 def run(args) -> int:
     """Run the simulation."""
+    from sourceseek.api import resolve_setup
+    from sourceseek.numeric.simulate import integrate
+
     values, reading = model_options(args)
     if args.samples < 2:
         from sourceseek.core.errors import ParameterError
 
         raise ParameterError("--samples must be at least 2")
+    refuse_empty("--plot", args.plot, "a file name")
     if args.plot and not args.plot.lower().endswith((".png", ".pdf", ".svg")):
         from sourceseek.core.errors import ParameterError
 
@@ -85,7 +91,7 @@ def run(args) -> int:
                    warnings=setup.warnings, error_estimate=args.error_estimate)
     for w in tr.warnings:
         warn(w)
-    est = tr.solver.get("error_estimate")
+    est = cast("float | None", tr.solver.get("error_estimate"))
     if est is not None and est > 1.0:
         pos = tr.solver.get("error_estimate_position_m")
         warn(f"estimated global error {est:.3g} times the tolerance (rtol {args.rtol:g}, "
@@ -110,12 +116,10 @@ def run(args) -> int:
 
 
 def _plot(tr, path: str, *, force: bool = False) -> None:
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(5, 5))
+    fig = Figure(figsize=(5, 5))
+    ax = fig.subplots()
     ax.plot(tr.z1, tr.z2, lw=0.8)
     ax.plot(tr.z1[0], tr.z2[0], "o", label="start")
     ax.plot(tr.z1[-1], tr.z2[-1], "s", label="end")

@@ -2,10 +2,10 @@
 
 Every numeric function of the toolkit is generated here from the symbolic
 model of :mod:`sourceseek.symbolic.model`: NumPy functions (``lambdify``) for grids and
-plots, CasADi SX expressions and ``Function`` objects (named inputs and
-outputs) for integration, and C source compiled with the system C compiler
-(cached on disk under :func:`sourceseek.core.paths.cache_dir`, keyed by the source
-and the compiler options). A right-hand side written by hand beside the
+plots, and CasADi SX expressions and ``Function`` objects (named inputs and
+outputs) for integration. From there on no SymPy is involved: the numeric
+package turns the CasADi functions into C and compiles them
+(:mod:`sourceseek.numeric.cbuild`). A right-hand side written by hand beside the
 symbolic one would drift from it; none exists.
 
 The structure of the right-hand side that a fast integrator can exploit is read
@@ -26,17 +26,9 @@ References
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
-import platform
-import shutil
-import subprocess
-import tempfile
-import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from types import MappingProxyType
 
 import casadi as ca
@@ -48,14 +40,8 @@ from sourceseek.symbolic import symbols as S
 from sourceseek.symbolic.model import THETA0, Z10, Z20, ClosedLoop
 
 __all__ = [
-    "C_FLAGS",
     "CompiledLoop",
-    "CompilerWarning",
-    "build_shared_library",
-    "c_source",
     "compile_closed_loop",
-    "compiled_function",
-    "find_c_compiler",
     "loop_key",
     "numpy_function",
     "to_casadi",
@@ -185,7 +171,7 @@ def loop_key(loop: ClosedLoop) -> tuple:
     """A hashable key identifying `loop` (law, field, reading, equations)."""
     fld = loop.field
     fkey = None if fld is None else (fld.name, sp.srepr(fld.J))
-    return (loop.name, loop.law, fkey, tuple(sorted(loop.reading.as_dict().items())),
+    return (loop.name, loop.law, fkey, tuple(sorted(loop.reading.to_dict().items())),
             sp.srepr(loop.rhs_matrix))
 
 
@@ -371,7 +357,7 @@ def compile_closed_loop(loop: ClosedLoop) -> CompiledLoop:
         x0=x0,
         signals=signals,
         field_name=loop.field.name,
-        reading=MappingProxyType(loop.reading.as_dict()),
+        reading=MappingProxyType(loop.reading.to_dict()),
         guards=guards,
         guard_kinds=tuple(k for _, k in gl),
         angle_states=angles,
@@ -429,160 +415,3 @@ def trig_structure(loop: ClosedLoop) -> tuple[tuple[int, ...], sp.Expr | None, d
                 dither = w
                 trig_map.update(rep)
     return tuple(angles), dither, trig_map
-
-
-# --------------------------------------------------------------------------
-# C code: generation, compilation with the system compiler, cache on disk
-# --------------------------------------------------------------------------
-
-#: Options of every compilation (part of the cache key). No ``-ffast-math``:
-#: the compiled code rounds as the interpreted one does, so results do not
-#: depend on the optimizer's licence to reorder.
-C_FLAGS: tuple[str, ...] = ("-O3", "-fPIC", "-shared", "-fno-math-errno")
-
-
-class CompilerWarning(UserWarning):
-    """No C compiler: the slower interpreted CasADi path is used."""
-
-
-def find_c_compiler() -> str | None:
-    """The C compiler to use, or None.
-
-    ``$SOURCESEEK_CC`` when set (``none`` or a missing program: no compiler,
-    which forces the interpreted fallback), else ``$CC``, else ``cc`` or
-    ``gcc`` on the ``PATH``.
-
-    Returns
-    -------
-    str or None
-        Absolute path of the compiler.
-    """
-    forced = os.environ.get("SOURCESEEK_CC")
-    if forced is not None:
-        return None if forced.strip().lower() in ("", "none") else shutil.which(forced)
-    for cand in (os.environ.get("CC"), "cc", "gcc"):
-        if cand:
-            found = shutil.which(cand)
-            if found:
-                return found
-    return None
-
-
-def c_source(functions: Sequence[ca.Function], *, prefix: str = "ss_") -> str:
-    """C source of CasADi `functions` (one translation unit, no header).
-
-    Parameters
-    ----------
-    functions : sequence of casadi.Function
-        SX functions; each is exported under its own name.
-    prefix : str
-        Prefix of the internal symbols.
-
-    Returns
-    -------
-    str
-    """
-    cg = ca.CodeGenerator(f"{prefix}gen.c", {"with_header": False, "casadi_real": "double",
-                                             "casadi_int": "long long int", "prefix": prefix})
-    for f in functions:
-        cg.add(f)
-    return cg.dump()
-
-
-def _compiler_identity(cc: str) -> str:
-    st = os.stat(cc)
-    return f"{os.path.realpath(cc)}:{st.st_size}:{int(st.st_mtime)}"
-
-
-#: How many times this process ran the C compiler (tests: a warm cache compiles nothing).
-COMPILATIONS = {"count": 0}
-
-
-def build_shared_library(source: str, name: str, *, flags: Sequence[str] = C_FLAGS,
-                         libs: Sequence[str] = ("-lm",)) -> tuple[Path, bool]:
-    """Compile `source` into a shared library, once: the result is cached on disk.
-
-    The cache key is a SHA-256 of the source, the compiler (path, size,
-    date), the options and the platform; the library lives in
-    ``cache_dir()/compiled/``. Concurrent builds are safe (compile to a
-    temporary name, then rename).
-
-    Parameters
-    ----------
-    source : str
-        C source.
-    name : str
-        Stem of the library's file name.
-    flags, libs : sequence of str
-        Compiler options and libraries.
-
-    Returns
-    -------
-    path : pathlib.Path
-        The shared library.
-    built : bool
-        Whether it was compiled now (False: found in the cache).
-
-    Raises
-    ------
-    RuntimeError
-        When there is no C compiler or compilation fails (with the
-        compiler's message).
-    """
-    from sourceseek.core.paths import cache_dir
-
-    cc = find_c_compiler()
-    if cc is None:
-        raise RuntimeError("no C compiler found (set $CC or install gcc)")
-    ident = "\0".join([source, _compiler_identity(cc), *flags, *libs, platform.machine(),
-                       platform.system(), getattr(ca, "__version__", "")])
-    key = hashlib.sha256(ident.encode()).hexdigest()[:20]
-    folder = cache_dir() / "compiled"
-    lib = folder / f"{name}-{key}.so"
-    if lib.is_file():
-        return lib, False
-    folder.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=folder) as tmp:
-        src = Path(tmp) / f"{name}.c"
-        src.write_text(source)
-        out = Path(tmp) / f"{name}.so"
-        proc = subprocess.run([cc, *flags, "-o", str(out), str(src), *libs],
-                              capture_output=True, text=True, check=False)
-        COMPILATIONS["count"] += 1
-        if proc.returncode != 0:
-            raise RuntimeError(f"C compilation of {name} failed: {proc.stderr.strip()[:2000]}")
-        os.replace(out, lib)
-        (folder / f"{name}-{key}.c").write_text(source)
-    return lib, True
-
-
-_FUNCTION_CACHE: dict[str, ca.Function] = {}
-
-
-def compiled_function(f: ca.Function, *, flags: Sequence[str] = C_FLAGS) -> ca.Function:
-    """`f` compiled to machine code (cached on disk), or `f` itself without a compiler.
-
-    Parameters
-    ----------
-    f : casadi.Function
-        An SX (or MX) function that CasADi can generate C code for.
-    flags : sequence of str
-        Compiler options.
-
-    Returns
-    -------
-    casadi.Function
-        Same inputs and outputs; an ``external`` function loaded from the
-        cached shared library. Without a C compiler, `f` (interpreted) after a
-        :class:`CompilerWarning`.
-    """
-    if find_c_compiler() is None:
-        warnings.warn(f"no C compiler found: {f.name()} runs interpreted (slower); "
-                      "install gcc or set $CC", CompilerWarning, stacklevel=2)
-        return f
-    source = c_source([f])
-    key = hashlib.sha256((source + "\0".join(flags)).encode()).hexdigest()
-    if key not in _FUNCTION_CACHE:
-        lib, _ = build_shared_library(source, f"ss_{f.name()}", flags=flags)
-        _FUNCTION_CACHE[key] = ca.external(f.name(), str(lib))
-    return _FUNCTION_CACHE[key]

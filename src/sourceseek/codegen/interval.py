@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from fractions import Fraction
+from typing import Any, TypeAlias
 
 import sympy as sp
 from flint import arb, ctx
@@ -159,6 +160,11 @@ def _make_constant(c: object) -> Interval:
     raise TypeError(f"unknown constant {c!r}")
 
 
+#: A node of the compiled graph: ``("arg", i)``, ``("const", i)`` or
+#: ``("op", fn, [child nodes])``.
+_Node: TypeAlias = tuple[Any, ...]
+
+
 class _Compiler:
     def __init__(self, args: Sequence[sp.Symbol]):
         self.index: dict[sp.Basic, int] = {a: i for i, a in enumerate(args)}
@@ -167,9 +173,10 @@ class _Compiler:
 
     # Registers: [args..., constants..., program results...]; constants are
     # collected first, so programs are assembled after the walk.
-    def walk(self, expr: sp.Basic, env: dict[sp.Basic, object]) -> object:
+    def walk(self, expr: sp.Basic, env: dict[sp.Basic, _Node]) -> _Node:
         if expr in env:
             return env[expr]
+        node: _Node
         if expr in self.index:
             node = ("arg", self.index[expr])
         elif expr.is_Rational:
@@ -199,12 +206,13 @@ class _Compiler:
         env[expr] = node
         return node
 
-    def _const(self, expr: sp.Basic, value: object) -> tuple:
+    def _const(self, expr: sp.Basic, value: object) -> _Node:
         self.constants.append((expr, value))
         return ("const", len(self.constants) - 1)
 
-    def _mul(self, expr: sp.Mul, env) -> tuple:
-        num, den = [], []
+    def _mul(self, expr: sp.Mul, env: dict[sp.Basic, _Node]) -> _Node:
+        num: list[_Node] = []
+        den: list[_Node] = []
         for a in expr.args:
             if isinstance(a, sp.Pow) and a.exp.is_Integer and a.exp < 0:
                 den.append(self.walk(a.base ** (-a.exp), env))
@@ -218,7 +226,7 @@ class _Compiler:
             node = ("op", imul, [node, ("op", irecip, [dnode])])
         return node
 
-    def _pow(self, expr: sp.Pow, env) -> tuple:
+    def _pow(self, expr: sp.Pow, env: dict[sp.Basic, _Node]) -> _Node:
         base, ex = expr.base, expr.exp
         b = self.walk(base, env)
         if ex.is_Integer:
@@ -234,7 +242,7 @@ class _Compiler:
         log_b = ("op", _UNARY[sp.log], [b])
         return ("op", _UNARY[sp.exp], [("op", imul, [e, log_b])])
 
-    def assemble(self, roots: list[object]) -> tuple[list, list[int]]:
+    def assemble(self, roots: list[_Node]) -> tuple[list, list[int]]:
         """Linearize the node graph into a register program."""
         base = self.n_args + len(self.constants)
         reg_of: dict[int, int] = {}
@@ -286,7 +294,7 @@ def interval_function(exprs: Sequence[sp.Expr] | sp.Expr, args: Sequence[sp.Symb
     exprs = [as_expr(e) for e in exprs]
     reps, reduced = sp.cse(exprs, optimizations="basic")
     comp = _Compiler(args)
-    env: dict[sp.Basic, object] = {}
+    env: dict[sp.Basic, _Node] = {}
     for sym, sub in reps:
         env[sym] = comp.walk(sub, env)
     roots = [comp.walk(e, env) for e in reduced]

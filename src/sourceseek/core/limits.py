@@ -11,12 +11,11 @@ complex) instead of running for ever. The limit is
 from __future__ import annotations
 
 import contextlib
-import math
-import os
 import signal
 import threading
 from collections.abc import Iterator
 
+from sourceseek.core.env import env_value
 from sourceseek.core.errors import SourceseekError
 
 __all__ = ["SymbolicTimeout", "symbolic_time_limit", "symbolic_timeout_s"]
@@ -27,12 +26,14 @@ class SymbolicTimeout(SourceseekError):
 
 
 def symbolic_timeout_s() -> float:
-    """The limit [s]: ``$SOURCESEEK_SYMBOLIC_TIMEOUT`` or 120."""
-    try:
-        x = float(os.environ.get("SOURCESEEK_SYMBOLIC_TIMEOUT", "120"))
-    except ValueError:
-        return 120.0
-    return x if math.isfinite(x) and x > 0 else 120.0
+    """The limit [s]: ``$SOURCESEEK_SYMBOLIC_TIMEOUT`` or 120.
+
+    Raises
+    ------
+    sourceseek.core.errors.ParameterError
+        If the variable is set to anything but a positive number.
+    """
+    return float(env_value("SOURCESEEK_SYMBOLIC_TIMEOUT", 120.0))
 
 
 @contextlib.contextmanager

@@ -8,7 +8,9 @@ before any work starts, so that a refusal leaves everything as it was:
   :data:`REPORT_MARKER` that every report writes, or when it is empty;
 * an output file (a figure, a CSV) is overwritten only when the existing file
   is of the kind that would be written (a PNG by a PNG, a PDF by a PDF, ...),
-  recognized by its first bytes, not by its name.
+  recognized by its first bytes, not by its name;
+* a file is written whole or not at all (:func:`atomic_write`: a temporary
+  file beside the target, then a rename), with the mode the umask gives.
 
 Anything else is refused with a one-line :class:`OutputExistsError` (exit
 status 2) unless the caller passes ``force=True`` (the CLI's ``--force``).
@@ -23,6 +25,7 @@ from __future__ import annotations
 
 import json
 import os
+import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -31,6 +34,7 @@ from sourceseek.core.errors import SourceseekError
 __all__ = [
     "REPORT_MARKER",
     "OutputExistsError",
+    "atomic_write",
     "check_output_file",
     "check_output_files",
     "check_report_folder",
@@ -124,6 +128,39 @@ def check_output_files(paths: Iterable[str | os.PathLike], *, force: bool = Fals
     """:func:`check_output_file` for each of `paths`, before any is written."""
     for p in paths:
         check_output_file(p, force=force)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def atomic_write(path: str | os.PathLike, data: str | bytes) -> None:
+    """Write `data` to `path` via a temporary file and a rename.
+
+    The file gets the mode the umask gives (not :func:`tempfile.mkstemp`'s 0600).
+    The target is not checked here: see :func:`check_output_file`.
+
+    Raises
+    ------
+    SourceseekError
+        If the folder is missing or not writable, or the disk is full.
+    """
+    target = Path(path)
+    mode = "wb" if isinstance(data, bytes) else "w"
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent or ".")
+        with os.fdopen(fd, mode) as fh:
+            fh.write(data)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a user's file follows the umask
+        os.replace(tmp, target)
+    except OSError as exc:
+        try:
+            os.unlink(tmp)  # type: ignore[possibly-undefined]
+        except (OSError, UnboundLocalError):
+            pass
+        raise SourceseekError(f"cannot write {target}: {exc.strerror or exc}") from None
 
 
 def is_report_folder(path: str | os.PathLike) -> bool:

@@ -12,6 +12,8 @@ References
 ----------
 .. [1] T. Li, B. Jayawardhana, A. M. Kamat, A. G. P. Kottapalli, "Source Seeking
    Control of Unicycle Robots with 3D-printed Flexible Piezoresistive Sensors".
+.. [2] M. Stokroos, nexus_base_ros (2020), ``src/nexus_base_controller.cpp``,
+   https://github.com/MartinStokroos/nexus_base_ros (the Nexus wheel-base controller).
 """
 
 from __future__ import annotations
@@ -26,10 +28,15 @@ from sourceseek.core.errors import ParameterError, UnknownNameError
 
 __all__ = [
     "FAN_FIT",
+    "FIELD_PARAMETERS",
     "NEXUS",
+    "NEXUS_DITHER_LIMIT",
+    "NEXUS_WHEEL_LOOP_PERIOD",
     "PARAMETER_SETS",
     "SENSOR_CALIBRATION",
+    "SETTABLE",
     "SWEEPS",
+    "TS_FRACTION",
     "FanFit",
     "InitialCondition",
     "NexusRobot",
@@ -51,21 +58,24 @@ LAW_PARAMETERS: dict[str, tuple[str, ...]] = {
 }
 #: Parameters that are frequencies or rates and must be strictly positive.
 POSITIVE_PARAMETERS = frozenset({"omega0", "h"})
-#: Every name ``--set`` accepts (mirrors :data:`sourceseek.symbolic.symbols.PARAMETER_NAMES`).
-SETTABLE = (
-    "k1",
-    "k2",
-    "a",
-    "h",
-    "C_z1",
-    "C_z2",
-    "omega0",
-    "c1",
-    "c2",
-    "J_star",
-    "z1_star",
-    "z2_star",
-)
+#: Parameters of the quadratic map, [1] eq:quadratic_J (the field parameters).
+FIELD_PARAMETERS: tuple[str, ...] = ("c1", "c2", "J_star", "z1_star", "z2_star")
+#: Every name ``--set`` accepts: the design parameters of the laws ([1] eq:control_laws,
+#: eq:ESC_control_laws) and the field parameters
+#: (:data:`sourceseek.symbolic.symbols.PARAMETER_NAMES` is this tuple).
+SETTABLE: tuple[str, ...] = (*LAW_PARAMETERS["esc"], *FIELD_PARAMETERS)
+
+#: The T_s ball as a fraction of the initial distance to the source, [1] Sec. V.A: "the
+#: time to settle ... to within 20% of the source location" (and the captions of Fig.
+#: 'boxplot of k', Fig. 'box_w' and Fig. 'box_exp': "the final 20% distance").
+TS_FRACTION = 0.2
+#: The highest dither frequency the Nexus robot could run [rad/s], [1] Sec. VI.B:
+#: "implementing the dither frequency higher than 2 rad/s was not possible due to the
+#: hardware and physical limitation of the wheels".
+NEXUS_DITHER_LIMIT = 2.0
+#: Period of the Nexus wheel-speed loop (PID at 20 Hz) [s]: the robot of [1] Sec. VI.A;
+#: the value is [2] nexus_base_controller.cpp ``LOOP_RATE 20``, ``TS (1/20.0)``.
+NEXUS_WHEEL_LOOP_PERIOD = 0.05
 
 _NUMBER = re.compile(r"^[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?$")
 
@@ -311,7 +321,7 @@ class ParameterSet:
                     out.append(f"{k} = {v[k]:g} <= 0: Proposition 2 assumes {k} > 0")
         return out
 
-    def as_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """Return a JSON-ready description."""
         return {
             "name": self.name,

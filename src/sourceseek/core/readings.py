@@ -96,7 +96,7 @@ class Reading:
             return self
         return replace(self, grad_perp=SECTION_GRAD_PERP[law])
 
-    def as_dict(self) -> dict[str, str]:
+    def to_dict(self) -> dict[str, str]:
         """Return the reading as a plain ``{key: value}`` dictionary."""
         return asdict(self)
 

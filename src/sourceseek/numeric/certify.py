@@ -50,6 +50,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from types import MappingProxyType
+from typing import Protocol
 
 import numpy as np
 
@@ -59,6 +60,7 @@ from sourceseek.numeric.interval import Interval, ball, exact_ball, working_prec
 __all__ = [
     "CLAIMS",
     "METHODS",
+    "SCOPES",
     "STATUSES",
     "GRID_CHUNK",
     "THETA_RANGE",
@@ -83,6 +85,8 @@ __all__ = [
 
 #: The verdicts a check can return.
 STATUSES = ("holds", "fails", "undecided", "no_violation_found")
+#: What a verdict is about: the whole plane (``global``) or the checked box (``region``).
+SCOPES = ("global", "region")
 #: The certification methods.
 METHODS = ("grid", "interval")
 #: The claims of ``sourceseek check`` (the JSON contract), in order.
@@ -112,6 +116,14 @@ def upper(x) -> float:
     hi = x.upper()
     v = float(hi)
     return v if v >= hi else math.nextafter(v, math.inf)
+
+
+class BoxFunction(Protocol):
+    """What certification calls of an interval function (an ``IntervalFunction``)."""
+
+    def __call__(self, *xs: object) -> list[Interval]: ...
+
+    def on_box(self, lo: Sequence[float], hi: Sequence[float]) -> list[Interval]: ...
 
 
 @dataclass(frozen=True)
@@ -159,6 +171,7 @@ class Region:
             if not math.isfinite(r) or r <= 0:
                 raise ParameterError(f"region: excluded radius must be positive, got {r!r}")
             object.__setattr__(self, "exclude_radius", r)
+            assert self.exclude_center is not None  # both or neither (checked above)
             object.__setattr__(self, "exclude_center", tuple(float(c) for c in
                                                              self.exclude_center))
 
@@ -167,10 +180,11 @@ class Region:
         """``[z1min, z1max, z2min, z2max]``."""
         return [self.z1min, self.z1max, self.z2min, self.z2max]
 
-    def as_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """JSON-ready description (box and excluded disk)."""
         out: dict[str, object] = {"box": self.bounds}
         if self.exclude_radius is not None:
+            assert self.exclude_center is not None  # both or neither (__post_init__)
             out["excluded_disk"] = {"center": list(self.exclude_center),
                                     "radius": self.exclude_radius}
         return out
@@ -180,6 +194,7 @@ class Region:
         s = f"[{self.z1min:g}, {self.z1max:g}] x [{self.z2min:g}, {self.z2max:g}]"
         if self.exclude_radius is not None:
             c = self.exclude_center
+            assert c is not None  # both or neither (__post_init__)
             s += f" minus the disk d < {self.exclude_radius:g} about ({c[0]:g}, {c[1]:g})"
         return s
 
@@ -188,6 +203,7 @@ class Region:
         if self.exclude_radius is None:
             return False
         c = self.exclude_center
+        assert c is not None  # both or neither (__post_init__)
         dx = max(abs(Fraction(lo[0]) - Fraction(c[0])), abs(Fraction(hi[0]) - Fraction(c[0])))
         dy = max(abs(Fraction(lo[1]) - Fraction(c[1])), abs(Fraction(hi[1]) - Fraction(c[1])))
         return dx * dx + dy * dy < Fraction(self.exclude_radius) ** 2
@@ -199,6 +215,7 @@ class Region:
         if self.exclude_radius is None:
             return True
         c = self.exclude_center
+        assert c is not None  # both or neither (__post_init__)
         d2 = (Fraction(z1) - Fraction(c[0])) ** 2 + (Fraction(z2) - Fraction(c[1])) ** 2
         return d2 >= Fraction(self.exclude_radius) ** 2
 
@@ -207,6 +224,7 @@ class Region:
         m = np.ones(np.broadcast(Z1, Z2).shape, dtype=bool)
         if self.exclude_radius is not None:
             c = self.exclude_center
+            assert c is not None  # both or neither (__post_init__)
             m &= (Z1 - c[0]) ** 2 + (Z2 - c[1]) ** 2 >= self.exclude_radius**2
         return m
 
@@ -240,6 +258,11 @@ class CheckResult:
         Wall time [s].
     info : mapping
         Further facts (undecided boxes, critical points, parameters, ...).
+    scope : str
+        One of :data:`SCOPES`: ``global`` (the verdict is about the whole
+        plane, or the field's whole active area, and every heading; ``holds``
+        is then a proof there) or ``region`` (about :attr:`region` only:
+        ``holds`` means "holds on this box", never more).
     """
 
     claim: str
@@ -253,8 +276,11 @@ class CheckResult:
     grid: tuple[int, ...] | None = None
     time_s: float = 0.0
     info: Mapping[str, object] = field(default_factory=dict)
+    scope: str = "region"
 
     def __post_init__(self) -> None:
+        if self.scope not in SCOPES:
+            raise ValueError(f"scope must be one of {SCOPES}, got {self.scope!r}")
         if self.status not in STATUSES:
             raise ValueError(f"status must be one of {STATUSES}, got {self.status!r}")
         if self.method not in METHODS:
@@ -265,7 +291,7 @@ class CheckResult:
             raise ValueError("'fails' needs a witness")
         object.__setattr__(self, "info", MappingProxyType(dict(self.info)))
 
-    def as_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """The JSON form: ``status, margin, witness, detail`` and more keys."""
         out: dict[str, object] = {
             "status": self.status,
@@ -278,6 +304,7 @@ class CheckResult:
             "boxes": self.boxes,
             "grid": list(self.grid) if self.grid is not None else None,
             "time_s": round(self.time_s, 4),
+            "scope": self.scope,
         }
         for k, v in self.info.items():
             if k not in out:
@@ -313,7 +340,7 @@ class InequalitySystem:
     variables: tuple[str, ...]
     components: tuple[str, ...]
     strict: tuple[bool, ...]
-    interval: Callable
+    interval: BoxFunction
     numpy: Callable
     ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
 
@@ -348,9 +375,12 @@ class InequalitySystem:
 
     def box_excluded(self, lo: Sequence[float], hi: Sequence[float], region: Region) -> bool:
         """Whether the box lies wholly in the region's excluded disk."""
-        if self._zz(lo) is None:
+        zlo = self._zz(lo)
+        if zlo is None:
             return False
-        return region.box_excluded(self._zz(lo), self._zz(hi))
+        zhi = self._zz(hi)
+        assert zhi is not None  # None only when z1, z2 are not variables
+        return region.box_excluded(zlo, zhi)
 
 
 def _violated(x: Interval, strict: bool) -> bool:
@@ -652,7 +682,7 @@ class CriticalPoint:
         """Whether it is a (possibly non-strict) local maximizer."""
         return "maxim" in self.kind
 
-    def as_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """JSON-ready form."""
         return {"z1": self.point[0], "z2": self.point[1], "kind": self.kind,
                 "certified_by": self.certified_by,
@@ -971,7 +1001,8 @@ def critical_points_grid(grad_np: Callable, hess_np: Callable, grad: Callable, h
         if not np.all(np.isfinite(p)) or not region.contains(float(p[0]), float(p[1])):
             continue
         with np.errstate(all="ignore"):
-            gp = float(np.hypot(*[float(np.asarray(v)) for v in grad_np(p[0], p[1])]))
+            gx, gy = [float(np.asarray(v)) for v in grad_np(p[0], p[1])]
+            gp = float(np.hypot(gx, gy))
         if not gp <= 1e-9 * gscale:
             continue  # Newton did not converge to a zero
         if any(abs(p[0] - a) <= 1e-3 * scale and abs(p[1] - b) <= 1e-3 * scale for a, b in approx):

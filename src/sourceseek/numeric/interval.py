@@ -43,6 +43,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from fractions import Fraction
 from functools import reduce
+from typing import TypeAlias, cast
 
 from flint import arb, ctx, fmpq
 
@@ -105,6 +106,12 @@ class Interval:
     ----------
     lo, hi : flint.arb or None
         Exact endpoints, ``lo <= hi``; both None for the NaN interval.
+
+    Notes
+    -----
+    Invariant: ``lo is None`` exactly when ``hi is None``. The
+    ``assert ... is not None`` lines below only tell the type checker so;
+    they never fire on an interval that keeps the invariant.
     """
 
     __slots__ = ("hi", "lo")
@@ -134,6 +141,7 @@ class Interval:
         """A ball containing the interval (NaN ball for NaN)."""
         if self.lo is None:
             return arb.nan()
+        assert self.hi is not None
         return self.lo if self.lo == self.hi else arb.union(self.lo, self.hi)
 
     # --- queries --------------------------------------------------------------
@@ -149,11 +157,15 @@ class Interval:
         """The midpoint (a tight ball)."""
         if self.lo is None:
             return arb.nan()
+        assert self.hi is not None
         return (self.lo + self.hi) / 2
 
     def is_finite(self) -> bool:
         """Whether both endpoints are finite numbers."""
-        return self.lo is not None and self.lo.is_finite() and self.hi.is_finite()
+        if self.lo is None:
+            return False
+        assert self.hi is not None
+        return self.lo.is_finite() and self.hi.is_finite()
 
     def is_nan(self) -> bool:
         """Whether the interval is undefined (NaN)."""
@@ -172,12 +184,15 @@ class Interval:
         if self.lo is None:
             return True
         o = Interval.of(x)
-        return bool(self.lo <= o.lo and o.hi <= self.hi)
+        assert self.hi is not None
+        # A NaN `x` raises TypeError here (arb <= None), as it always has.
+        return bool(self.lo <= cast(arb, o.lo) and cast(arb, o.hi) <= self.hi)
 
     def overlaps(self, other: Interval) -> bool:
         """Whether the two intervals meet."""
         if self.lo is None or other.lo is None:
             return True
+        assert self.hi is not None and other.hi is not None
         return bool(self.lo <= other.hi and other.lo <= self.hi)
 
     def intersection(self, other: Interval) -> Interval:
@@ -186,30 +201,43 @@ class Interval:
             return other
         if other.lo is None:
             return self
+        assert self.hi is not None and other.hi is not None
         lo = self.lo if self.lo >= other.lo else other.lo
         hi = self.hi if self.hi <= other.hi else other.hi
         return Interval(lo, hi)
 
-    def __gt__(self, x) -> bool:
+    def __gt__(self, x: IntervalLike) -> bool:
         o = Interval.of(x)
-        return self.lo is not None and o.lo is not None and bool(self.lo > o.hi)
+        if self.lo is None or o.lo is None:
+            return False
+        assert o.hi is not None
+        return bool(self.lo > o.hi)
 
-    def __ge__(self, x) -> bool:
+    def __ge__(self, x: IntervalLike) -> bool:
         o = Interval.of(x)
-        return self.lo is not None and o.lo is not None and bool(self.lo >= o.hi)
+        if self.lo is None or o.lo is None:
+            return False
+        assert o.hi is not None
+        return bool(self.lo >= o.hi)
 
-    def __lt__(self, x) -> bool:
+    def __lt__(self, x: IntervalLike) -> bool:
         o = Interval.of(x)
-        return self.lo is not None and o.lo is not None and bool(self.hi < o.lo)
+        if self.lo is None or o.lo is None:
+            return False
+        assert self.hi is not None
+        return bool(self.hi < o.lo)
 
-    def __le__(self, x) -> bool:
+    def __le__(self, x: IntervalLike) -> bool:
         o = Interval.of(x)
-        return self.lo is not None and o.lo is not None and bool(self.hi <= o.lo)
+        if self.lo is None or o.lo is None:
+            return False
+        assert self.hi is not None
+        return bool(self.hi <= o.lo)
 
     __hash__ = None  # type: ignore[assignment]
 
     # --- arithmetic -----------------------------------------------------------
-    def __add__(self, other) -> Interval:
+    def __add__(self, other: IntervalLike) -> Interval:
         return iadd(self, Interval.of(other))
 
     __radd__ = __add__
@@ -217,13 +245,13 @@ class Interval:
     def __neg__(self) -> Interval:
         return ineg(self)
 
-    def __sub__(self, other) -> Interval:
+    def __sub__(self, other: IntervalLike) -> Interval:
         return iadd(self, ineg(Interval.of(other)))
 
-    def __rsub__(self, other) -> Interval:
+    def __rsub__(self, other: IntervalLike) -> Interval:
         return iadd(Interval.of(other), ineg(self))
 
-    def __mul__(self, other) -> Interval:
+    def __mul__(self, other: IntervalLike) -> Interval:
         return _mul2(self, Interval.of(other))
 
     __rmul__ = __mul__
@@ -231,10 +259,14 @@ class Interval:
     def __repr__(self) -> str:
         if self.lo is None:
             return "Interval(nan)"
+        assert self.hi is not None
         return f"Interval([{float(self.lo)!r}, {float(self.hi)!r}])"
 
 
 NAN = Interval(None, None)
+
+#: What :meth:`Interval.of` (and so the arithmetic and comparisons) accepts.
+IntervalLike: TypeAlias = Interval | arb | Fraction | float | int
 
 
 def _from_ball(x: arb) -> Interval:
@@ -292,6 +324,7 @@ def _iv(lo_ball: arb, hi_ball: arb) -> Interval:
 def _add2(x: Interval, y: Interval) -> Interval:
     if not _ok(x, y):
         return NAN
+    assert x.lo is not None and x.hi is not None and y.lo is not None and y.hi is not None
     return _iv(x.lo + y.lo, x.hi + y.hi)
 
 
@@ -304,6 +337,7 @@ def ineg(x: Interval) -> Interval:
     """Negation (exact)."""
     if not _ok(x):
         return NAN
+    assert x.lo is not None and x.hi is not None
     return Interval(-x.hi, -x.lo)
 
 
@@ -311,6 +345,7 @@ def _mul2(x: Interval, y: Interval) -> Interval:
     if not _ok(x, y):
         return NAN
     a, b, c, d = x.lo, x.hi, y.lo, y.hi
+    assert a is not None and b is not None and c is not None and d is not None
     if a >= 0:
         if c >= 0:
             return _iv(a * c, b * d)
@@ -343,6 +378,7 @@ def irecip(x: Interval) -> Interval:
     """1/x; an endpoint at 0 gives an infinite endpoint, 0 inside gives NaN."""
     if not _ok(x):
         return NAN
+    assert x.lo is not None and x.hi is not None
     if x.lo > 0 or x.hi < 0:
         return _iv(1 / x.hi, 1 / x.lo)
     if x.lo == 0 and x.hi > 0:
@@ -353,6 +389,7 @@ def irecip(x: Interval) -> Interval:
 
 
 def _abs_ends(x: Interval) -> tuple[arb, arb]:
+    assert x.lo is not None and x.hi is not None  # called on non-NaN x only
     if x.lo >= 0:
         return x.lo, x.hi
     if x.hi <= 0:
@@ -373,12 +410,16 @@ def ipowi(x: Interval, n: int) -> Interval:
     if n % 2 == 0:
         al, au = _abs_ends(x)
         return _iv(al**n, au**n)
+    assert x.lo is not None and x.hi is not None
     return _iv(x.lo**n, x.hi**n)
 
 
 def ipowq(x: Interval, q: Fraction) -> Interval:
     """x**q for a non-integer rational q, on the part of x where x >= 0."""
-    if not _ok(x) or x.hi < 0:
+    if not _ok(x):
+        return NAN
+    assert x.lo is not None and x.hi is not None
+    if x.hi < 0:
         return NAN
     lo = x.lo if x.lo >= 0 else arb(0)
     e = fmpq(q.numerator, q.denominator)
@@ -402,7 +443,10 @@ def _increasing(f: Callable[[arb], arb], positive_domain: bool = False
     """An increasing function evaluated at the endpoints of its argument."""
 
     def g(x: Interval) -> Interval:
-        if not _ok(x) or (positive_domain and x.lo <= 0):
+        if not _ok(x):
+            return NAN
+        assert x.lo is not None and x.hi is not None
+        if positive_domain and x.lo <= 0:
             return NAN
         return _iv(f(x.lo), f(x.hi))
 
@@ -417,6 +461,7 @@ def _via_ball(f: Callable[[arb], arb], clip: bool = False) -> Callable[[Interval
             return NAN
         y = _from_ball(f(x.to_ball()))
         if clip and y.is_finite():
+            assert y.lo is not None and y.hi is not None
             lo = y.lo if y.lo >= -1 else arb(-1)
             hi = y.hi if y.hi <= 1 else arb(1)
             y = Interval(lo, hi)
@@ -444,6 +489,7 @@ def isign(x: Interval) -> Interval:
     """Sign function: {-1}, {0}, {1} or [-1, 1]."""
     if not _ok(x):
         return NAN
+    assert x.lo is not None and x.hi is not None
     if x.lo > 0:
         return Interval(arb(1), arb(1))
     if x.hi < 0:

@@ -25,6 +25,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from sourceseek.core.errors import ParameterError
+from sourceseek.core.params import TS_FRACTION
 
 __all__ = ["SETTLING_DEFINITIONS", "final_distance", "settling_time"]
 
@@ -40,12 +41,12 @@ def _distance(t, z1, z2, source):
 
 
 def settling_time(
-    t: Sequence[float],
-    z1: Sequence[float],
-    z2: Sequence[float],
+    t: Sequence[float] | np.ndarray,
+    z1: Sequence[float] | np.ndarray,
+    z2: Sequence[float] | np.ndarray,
     source: Sequence[float] = (0.0, 0.0),
     *,
-    fraction: float = 0.2,
+    fraction: float = TS_FRACTION,
     definition: str = "first_entry",
 ) -> float:
     """Settling time T_s [s] of one trajectory ([1] Sec. V.A).
@@ -59,7 +60,8 @@ def settling_time(
     source : sequence of float
         Source location [m].
     fraction : float
-        The ball's radius as a fraction of the initial distance (0.2 in [1]).
+        The ball's radius as a fraction of the initial distance (default
+        :data:`sourceseek.core.params.TS_FRACTION`, 20% in [1] Sec. V.A).
     definition : {"first_entry", "settle"}
         Which reading of the text.
 
@@ -95,7 +97,7 @@ def settling_time(
     return float(t[k - 1] + s * (t[k] - t[k - 1]))
 
 
-def final_distance(z1: Sequence[float], z2: Sequence[float],
+def final_distance(z1: Sequence[float] | np.ndarray, z2: Sequence[float] | np.ndarray,
                    source: Sequence[float] = (0.0, 0.0)) -> float:
     """Distance [m] from the last sample to the source."""
     return float(np.hypot(z1[-1] - source[0], z2[-1] - source[1]))

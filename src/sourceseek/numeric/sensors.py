@@ -74,6 +74,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 
@@ -167,7 +168,7 @@ class PrandtlIshlinskii:
         new = np.maximum(xe - r, np.minimum(xe + r, state))
         return new, new @ np.asarray(self.weights)
 
-    def apply(self, x: Sequence[float]) -> np.ndarray:
+    def apply(self, x: Sequence[float] | np.ndarray) -> np.ndarray:
         """Output for an input sequence from rest, shape (N,)."""
         st = self.initial_state(())
         out = np.empty(len(x))
@@ -288,7 +289,8 @@ class SensorConfig:
     @classmethod
     def ideal(cls, **changes) -> SensorConfig:
         """The chain with noise, hysteresis, nonlinearity and quantization switched off."""
-        base = dict(hysteresis=False, nonlinear=False, quantization=False, noise=False)
+        base: dict[str, Any] = dict(hysteresis=False, nonlinear=False, quantization=False,
+                                    noise=False)
         base.update(changes)
         return cls(**base)
 
@@ -358,7 +360,7 @@ class SensorConfig:
         drho = float(bridge_inverse(lsb_v / self.amplifier_gain, self.V_ex))
         return self.calibration.gain * drho
 
-    def as_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """JSON-ready description (with the derived rho_max and amplifier gain)."""
         d = asdict(self)
         d["play"] = {"thresholds": list(self.play.thresholds), "weights": list(self.play.weights)}
@@ -425,6 +427,7 @@ class SensorArray:
         cfg = self.config
         q = self.normal_flow(w_r)
         if cfg.noise:
+            assert self.rng is not None  # the constructor requires one when noise is on
             wind = np.hypot(w_r[:, 0], w_r[:, 1])[:, None]
             sd = np.sqrt((cfg.turbulence * wind) ** 2
                          + (cfg.vibration * np.abs(np.asarray(speed, dtype=float))[..., None]) ** 2)

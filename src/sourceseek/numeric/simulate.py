@@ -4,19 +4,22 @@ This module never imports SymPy: it integrates the CasADi objects that
 :mod:`sourceseek.codegen.generate` generates from the symbolic model. Methods:
 
 ``"dop853"``
-    Compiled adaptive Dormand-Prince 8(5,3) (:mod:`sourceseek.numeric.integrators`):
-    the right-hand side as C, compiled once (cached on disk), SciPy's step
-    control, the heading kept bounded and the dither's sines and cosines by
-    rotation. The fast path, for one trajectory and for batches (both cores).
+    Compiled adaptive Dormand-Prince 8(5,3) (the C kernel of
+    :mod:`sourceseek.numeric.integrators`): the right-hand side as C, compiled
+    once (cached on disk), SciPy's step control, the heading kept bounded and
+    the dither's sines and cosines by rotation. The fast path, for one
+    trajectory and for batches (both cores).
 ``"rk4-fixed"``
-    Classical RK4 built in CasADi (``mapaccum`` over steps and samples, ``map``
-    over a batch) and compiled; the number of steps per sample starts from the
-    dither period and is doubled until step doubling says the tolerance is met.
+    The toolkit's RK4 (:func:`sourceseek.numeric.integrators.rk4_step`) over
+    whole sample intervals as one CasADi function (``mapaccum`` over steps and
+    samples, ``map`` over a batch), compiled; the number of steps per sample
+    starts from the dither period and is doubled until step doubling says the
+    tolerance is met.
+``"rk4"``
+    The same RK4 with a fixed 8 steps per sample interval
+    (:data:`RK4_STEPS_PER_SAMPLE`) and no error control.
 ``"cvodes"``
     SUNDIALS CVODES through CasADi (adaptive BDF), interpreted.
-``"rk4"``
-    CasADi's fixed-step RK4 integrator with 8 steps per sample interval (no
-    error control; kept for compatibility).
 
 Every run can report a global error estimate (``error_estimate=True``): the
 trajectory is integrated again with tolerances 100 times tighter (adaptive
@@ -60,12 +63,16 @@ import numpy as np
 
 from sourceseek.core.errors import IntegrationError, ParameterError
 from sourceseek.core.params import check_positive
+from sourceseek.numeric import integrators
+from sourceseek.numeric.cbuild import CompilerWarning, compiled_function, find_c_compiler
+from sourceseek.numeric.integrators import BLOW_UP_BOUND, STATUS, status_code
 
 __all__ = [
     "DEFAULT_ATOL",
     "DEFAULT_RTOL",
     "ERROR_ESTIMATE_FACTOR",
     "METHODS",
+    "RK4_STEPS_PER_SAMPLE",
     "Batch",
     "Trajectory",
     "broadcast_members",
@@ -78,13 +85,15 @@ __all__ = [
 
 #: Integration methods (see the module docstring).
 METHODS = ("cvodes", "rk4", "dop853", "rk4-fixed")
+#: The methods that run on the integrator core (the others on CasADi's CVODES).
+_CORE_METHODS = ("dop853", "rk4-fixed", "rk4")
+#: Steps per sample interval of the method ``rk4``.
+RK4_STEPS_PER_SAMPLE = 8
 #: The reference run of an error estimate uses tolerances this many times tighter.
 ERROR_ESTIMATE_FACTOR = 100.0
 
 DEFAULT_RTOL = 1e-8
 DEFAULT_ATOL = 1e-10
-#: A state whose magnitude exceeds this is taken to have escaped to infinity.
-BLOW_UP_BOUND = 1e8
 
 
 @dataclass(frozen=True)
@@ -232,16 +241,11 @@ def _failure_cause(text: str) -> tuple[str, str]:
 
 def _make_integrator(compiled, tout: np.ndarray, method: str, rtol: float, atol: float,
                      max_steps: int) -> ca.Function:
+    if method != "cvodes":
+        raise ParameterError(f"method {method!r} does not run on CasADi's integrators")
     dae = {"x": compiled.x, "p": compiled.p, "t": compiled.t, "ode": compiled.ode}
-    if method == "cvodes":
-        opts = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps}
-        return ca.integrator("F", "cvodes", dae, 0.0, tout, opts)
-    if method == "rk4":
-        # CasADi counts finite elements over the whole horizon (at least one per
-        # output interval): 8 per sample interval
-        return ca.integrator("F", "rk", dae, 0.0, tout,
-                             {"number_of_finite_elements": 8 * len(tout)})
-    raise ParameterError(f"unknown integration method {method!r} (cvodes, rk4)")
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps}
+    return ca.integrator("F", "cvodes", dae, 0.0, tout, opts)
 
 
 def integrate(
@@ -273,14 +277,15 @@ def integrate(
     samples : int
         Number N >= 2 of evenly spaced samples from 0 to T (both included).
     method : {"cvodes", "rk4", "dop853", "rk4-fixed"}
-        CVODES (adaptive, error-controlled), CasADi's fixed-step RK4, the
-        compiled adaptive DOP853 (the fast path) or the compiled fixed-step
-        RK4 with step doubling; see the module docstring. Without a C
-        compiler, ``dop853`` runs as ``cvodes`` and ``rk4-fixed`` interpreted,
-        with a warning.
+        CVODES (adaptive, error-controlled), the fixed-step RK4 (8 steps per
+        sample), the compiled adaptive DOP853 (the fast path) or the compiled
+        fixed-step RK4 with step doubling; see the module docstring. Without
+        a C compiler, ``dop853`` runs as ``cvodes`` and ``rk4``, ``rk4-fixed``
+        interpreted, with a warning.
     rtol, atol : float
-        Relative and absolute tolerances: of each step (cvodes, dop853) or
-        of the samples, measured by step doubling (rk4-fixed).
+        Relative and absolute tolerances: of each step (cvodes, dop853), of
+        the samples, measured by step doubling (rk4-fixed), or the unit of
+        the error estimate (rk4).
     max_steps : int
         Maximum number of solver steps between two samples.
     warnings : sequence of str
@@ -315,7 +320,7 @@ def integrate(
     x0 = compiled.initial_state((ic3[0], ic3[1], math.radians(ic3[2])), p)
     tgrid = np.linspace(0.0, T, int(samples))
     notes = list(warnings)
-    if method in ("dop853", "rk4-fixed"):
+    if method in _CORE_METHODS:
         out = _fast(compiled, x0[None, :], p[None, :], tgrid, method, rtol, atol, max_steps,
                     error_estimate, threads=None)
         notes += out["warnings"]
@@ -361,7 +366,7 @@ def _none_if_nan(v: float) -> float | None:
 
 
 def _casadi_path(compiled, x0, p, tgrid, method, rtol, atol, max_steps):
-    """Integrate with CasADi's ``integrator`` (cvodes or rk): (X (N, n), solver dict)."""
+    """Integrate with CasADi's CVODES: (X (N, n), solver dict)."""
     F = _make_integrator(compiled, tgrid[1:], method, rtol, atol, max_steps)
     start = _time.perf_counter()
     try:
@@ -387,18 +392,10 @@ def _casadi_path(compiled, x0, p, tgrid, method, rtol, atol, max_steps):
 
 
 def _casadi_error_estimate(compiled, x0, p, tgrid, method, rtol, atol, max_steps, X):
-    """Global error estimate of a CasADi run: rerun tighter (cvodes) or with more steps (rk4)."""
-    if method == "cvodes":
-        f = ERROR_ESTIMATE_FACTOR
-        Xr, _ = _casadi_path(compiled, x0, p, tgrid, method, rtol / f, atol / f,
-                             max_steps * 10)
-        how = f"cvodes with rtol, atol / {f:g}"
-    else:
-        F = ca.integrator("F", "rk", {"x": compiled.x, "p": compiled.p, "t": compiled.t,
-                                      "ode": compiled.ode}, 0.0, tgrid[1:],
-                          {"number_of_finite_elements": 16 * (len(tgrid) - 1)})
-        Xr = np.vstack([x0, np.asarray(F(x0=x0, p=p)["xf"]).T])
-        how = "rk4 with the step halved"
+    """Global error estimate of a CVODES run: rerun with tolerances 100 times tighter."""
+    f = ERROR_ESTIMATE_FACTOR
+    Xr, _ = _casadi_path(compiled, x0, p, tgrid, method, rtol / f, atol / f, max_steps * 10)
+    how = f"cvodes with rtol, atol / {f:g}"
     e, ep = error_in_tolerance_units(X, Xr, rtol, atol, compiled.angle_states)
     return {"error_estimate": _none_if_nan(e), "error_estimate_position_m": _none_if_nan(ep),
             "error_reference": how}
@@ -520,7 +517,7 @@ def _locate_failure(compiled, x0, p, tgrid, method, rtol, atol, max_steps, msg):
 
 
 # --------------------------------------------------------------------------
-# The compiled fast path: DOP853 (C kernel) and RK4 (CasADi mapaccum)
+# The integrator core: DOP853 (C kernel) and RK4 (rk4_step, CasADi mapaccum)
 # --------------------------------------------------------------------------
 
 _NO_COMPILER = ("no C compiler found (install gcc or set $CC): the {m} method runs {how}, "
@@ -529,16 +526,16 @@ _NO_COMPILER = ("no C compiler found (install gcc or set $CC): the {m} method ru
 
 def _fast(compiled, X0: np.ndarray, P: np.ndarray, tgrid: np.ndarray, method: str, rtol: float,
           atol: float, max_steps: int, error_estimate: bool, threads: int | None) -> dict:
-    """Integrate B members with a compiled method; a dict of arrays (see _kernel_dict)."""
-    from sourceseek.numeric import integrators
-
+    """Integrate B members on the integrator core; a dict of arrays (see _kernel_dict)."""
     if method == "rk4-fixed":
         return _rk4_fixed(compiled, X0, P, tgrid, rtol, atol, max_steps, error_estimate,
                           threads)
+    if method == "rk4":
+        return _rk4(compiled, X0, P, tgrid, rtol, atol, error_estimate, threads)
     kernel = integrators.kernel_for(compiled)
     if kernel is None:
         msg = _NO_COMPILER.format(m="dop853", how="as interpreted CVODES")
-        _warnings.warn(msg, _compiler_warning(), stacklevel=3)
+        _warnings.warn(msg, CompilerWarning, stacklevel=3)
         out = _cvodes_members(compiled, X0, P, tgrid, rtol, atol, max_steps, error_estimate)
         out["warnings"].append(msg)
         return out
@@ -580,20 +577,12 @@ def _fast(compiled, X0: np.ndarray, P: np.ndarray, tgrid: np.ndarray, method: st
     return out
 
 
-def _compiler_warning():
-    from sourceseek.codegen.generate import CompilerWarning
-
-    return CompilerWarning
-
-
 def _kernel_dict(res) -> dict[str, Any]:
     return {"x": res.x, "status": res.status, "t_fail": res.t_fail, "x_fail": res.x_fail,
             "n_steps": res.n_steps, "n_rhs": res.n_rhs, "n_rejected": res.n_rejected,
             "warnings": [], "solver": {}}
 
 
-_CAUSE = {0: "ok", 1: "blow-up", 2: "nan", 3: "step-size-collapse", 4: "too-much-work",
-          5: "singularity"}
 _CAUSE_WHY = {
     "blow-up": f"the state exceeded {BLOW_UP_BOUND:g}",
     "nan": "NaN appeared in the right-hand side",
@@ -608,7 +597,7 @@ def _member_error(compiled, out: dict, b: int, x0: np.ndarray) -> IntegrationErr
     code = int(out["status"][b])
     if code < 0:  # a failure already described (interpreted fallback)
         return out["errors"][b]
-    cause = _CAUSE.get(code, "solver")
+    cause = STATUS.get(code, "solver")
     why = _CAUSE_WHY.get(cause, "the integrator failed")
     t_fail = float(out["t_fail"][b])
     state = np.asarray(out["x_fail"][b], dtype=float)
@@ -664,48 +653,36 @@ RK4_CHUNK = 64
 RK4_MAX_NSUB = 1 << 14
 
 
-def _rk4_fixed(compiled, X0, P, tgrid, rtol, atol, max_steps, error_estimate, threads) -> dict:
-    """Fixed-step RK4 (CasADi, compiled) with the step chosen by step doubling.
+def _rk4_runner(compiled, X0: np.ndarray, P: np.ndarray, tgrid: np.ndarray,
+                threads: int | None, method: str):
+    """The toolkit's RK4 on a batch: ``run(nsub) -> X`` (B, N, n), and the warnings.
 
-    Start from `RK4_STEPS_PER_PERIOD` steps per dither period (one step per
-    sample when there is no dither); integrate with n and 2n steps per
-    sample; Richardson's estimate of the finer run's error is
-    ``(x_n - x_2n) / 15``. Double until it is within the tolerance; return
-    the finer run.
+    :func:`sourceseek.numeric.integrators.rk4_function` over chunks of
+    `RK4_CHUNK` sample intervals, mapped over the members on threads;
+    compiled, or interpreted (with a warning) when there is no C compiler.
     """
-    from sourceseek.codegen.generate import compiled_function, find_c_compiler
-    from sourceseek.numeric import integrators
-
     B, n = X0.shape
+    N = tgrid.shape[0]
     dt = float(tgrid[1] - tgrid[0])
-    nsub = 1
-    if compiled.dither_frequency is not None:
-        w = max(abs(float(compiled.dither_frequency(P[b]))) for b in range(B))
-        if w > 0:
-            per = 2 * math.pi / w
-            nsub = max(1, int(math.ceil(dt / per * RK4_STEPS_PER_PERIOD)))
-    nsub = 1 << max(0, math.ceil(math.log2(nsub)))
     notes: list[str] = []
     interpreted = find_c_compiler() is None
     if interpreted:
-        msg = _NO_COMPILER.format(m="rk4-fixed", how="interpreted")
-        _warnings.warn(msg, _compiler_warning(), stacklevel=3)
+        msg = _NO_COMPILER.format(m=method, how="interpreted")
+        _warnings.warn(msg, CompilerWarning, stacklevel=5)
         notes.append(msg)
     nthreads = threads or integrators.default_threads()
-    start = _time.perf_counter()
+    ang = list(compiled.angle_states)
+    na = len(ang)
 
-    def run(ns: int) -> np.ndarray:
-        F = integrators.rk4_casadi(compiled, ns, RK4_CHUNK)
+    def run(nsub: int) -> np.ndarray:
+        F = integrators.rk4_function(compiled, nsub, RK4_CHUNK)
         if not interpreted:
             with _warnings.catch_warnings():
                 _warnings.simplefilter("ignore")
                 F = compiled_function(F)
         Fb = F.map(B, "thread", nthreads) if B > 1 else F
-        N = tgrid.shape[0]
         X = np.empty((B, N, n))
         X[:, 0, :] = X0
-        na = len(compiled.angle_states) if compiled.f_trig is not None else 0
-        ang = list(compiled.angle_states) if na else []
         xw = X0.T.copy()
         turns = np.zeros((na, B))
         for a_i, a in enumerate(ang):
@@ -724,6 +701,71 @@ def _rk4_fixed(compiled, X0, P, tgrid, rtol, atol, max_steps, error_estimate, th
                 k0 += take
         return X
 
+    return run, notes, interpreted
+
+
+def _rk4_dict(compiled, X: np.ndarray, P: np.ndarray, tgrid: np.ndarray, nsub: int,
+              notes: list[str], est: np.ndarray | None) -> dict:
+    """The result of an RK4 run with `nsub` steps per sample; failures found at the samples."""
+    B = X.shape[0]
+    status, t_fail, x_fail = _scan_samples(compiled, X, P, tgrid)
+    steps = nsub * (tgrid.shape[0] - 1)
+    out = {"x": X, "status": status, "t_fail": t_fail, "x_fail": x_fail,
+           "n_steps": np.full(B, steps), "n_rhs": np.full(B, 4 * steps),
+           "n_rejected": np.zeros(B, dtype=int), "warnings": notes,
+           "error_estimate": np.full(B, np.nan) if est is None else est[:, 0],
+           "error_position": np.full(B, np.nan) if est is None else est[:, 1]}
+    for b in np.flatnonzero(status != 0):
+        out["x"][b, :] = np.nan
+    return out
+
+
+def _rk4(compiled, X0, P, tgrid, rtol, atol, error_estimate, threads) -> dict:
+    """The method ``rk4``: `RK4_STEPS_PER_SAMPLE` steps per sample, no error control.
+
+    The error estimate is the difference to the run with the step halved.
+    """
+    run, notes, interpreted = _rk4_runner(compiled, X0, P, tgrid, threads, "rk4")
+    start = _time.perf_counter()
+    X = run(RK4_STEPS_PER_SAMPLE)
+    est = None
+    if error_estimate:
+        Xr = run(2 * RK4_STEPS_PER_SAMPLE)
+        est = np.array([error_in_tolerance_units(X[b], Xr[b], rtol, atol,
+                                                 compiled.angle_states)
+                        for b in range(X.shape[0])])
+        finite = np.isfinite(X).all(axis=(1, 2)) & np.isfinite(Xr).all(axis=(1, 2))
+        est[~finite] = np.nan
+    wall = _time.perf_counter() - start
+    out = _rk4_dict(compiled, X, P, tgrid, RK4_STEPS_PER_SAMPLE, notes, est)
+    out["solver"] = {"method": "rk4", "rtol": rtol, "atol": atol, "wall_time_s": wall,
+                     "steps_per_sample": RK4_STEPS_PER_SAMPLE,
+                     "compiled": "interpreted" if interpreted else "compiled"}
+    if error_estimate:
+        out["solver"]["error_reference"] = "rk4 with the step halved"
+    return out
+
+
+def _rk4_fixed(compiled, X0, P, tgrid, rtol, atol, max_steps, error_estimate, threads) -> dict:
+    """The method ``rk4-fixed``: the toolkit's RK4 with the step chosen by step doubling.
+
+    Start from `RK4_STEPS_PER_PERIOD` steps per dither period (one step per
+    sample when there is no dither); integrate with n and 2n steps per
+    sample; Richardson's estimate of the finer run's error is
+    ``(x_n - x_2n) / 15``. Double until it is within the tolerance; return
+    the finer run.
+    """
+    B = X0.shape[0]
+    dt = float(tgrid[1] - tgrid[0])
+    nsub = 1
+    if compiled.dither_frequency is not None:
+        w = max(abs(float(compiled.dither_frequency(P[b]))) for b in range(B))
+        if w > 0:
+            per = 2 * math.pi / w
+            nsub = max(1, int(math.ceil(dt / per * RK4_STEPS_PER_PERIOD)))
+    nsub = 1 << max(0, math.ceil(math.log2(nsub)))
+    run, notes, interpreted = _rk4_runner(compiled, X0, P, tgrid, threads, "rk4-fixed")
+    start = _time.perf_counter()
     X1 = run(nsub)
     steps = nsub * (tgrid.shape[0] - 1)
     while True:
@@ -742,16 +784,9 @@ def _rk4_fixed(compiled, X0, P, tgrid, rtol, atol, max_steps, error_estimate, th
     if not worst <= 1.0:
         notes.append(f"rk4-fixed: the tolerance is not met at {nsub} steps per sample "
                      f"(estimated error {worst:.3g} times the tolerance)")
-    status, t_fail, x_fail = _scan_samples(compiled, X2, P, tgrid)
+    est[~finite] = np.nan
     wall = _time.perf_counter() - start
-    out = {"x": X2, "status": status, "t_fail": t_fail, "x_fail": x_fail,
-           "n_steps": np.full(B, nsub * (tgrid.shape[0] - 1)),
-           "n_rhs": np.full(B, 4 * nsub * (tgrid.shape[0] - 1)),
-           "n_rejected": np.zeros(B, dtype=int), "warnings": notes,
-           "error_estimate": np.where(finite, est[:, 0], np.nan),
-           "error_position": np.where(finite, est[:, 1], np.nan)}
-    for b in np.flatnonzero(status != 0):
-        out["x"][b, :] = np.nan
+    out = _rk4_dict(compiled, X2, P, tgrid, nsub, notes, est)
     out["solver"] = {"method": "rk4-fixed", "rtol": rtol, "atol": atol, "wall_time_s": wall,
                      "steps_per_sample": nsub, "total_steps_incl_doubling": int(steps * B),
                      "compiled": "interpreted" if interpreted else "compiled",
@@ -770,7 +805,7 @@ def _scan_samples(compiled, X: np.ndarray, P: np.ndarray, tgrid: np.ndarray):
             _check_finite(X[b], tgrid)
             _check_domain(compiled, X[b], P[b], tgrid)
         except IntegrationError as exc:
-            status[b] = {"blow-up": 1, "nan": 2, "singularity": 5}.get(exc.cause, 1)
+            status[b] = status_code(exc.cause if exc.cause in STATUS.values() else "blow-up")
             t_fail[b] = exc.time
             x_fail[b] = exc.state
     return status, t_fail, x_fail
@@ -964,7 +999,7 @@ def integrate_batch(
     samples : int
         Number N >= 2 of evenly spaced samples from 0 to T.
     method : {"dop853", "rk4-fixed", "cvodes", "rk4"}
-        As :func:`integrate` (cvodes and rk4 run member by member).
+        As :func:`integrate` (cvodes runs member by member).
     rtol, atol : float
         Tolerances.
     max_steps : int
@@ -993,12 +1028,11 @@ def integrate_batch(
     B = ic.shape[0]
     X0 = initial_states(compiled, ic, P)
     tgrid = np.linspace(0.0, T, int(samples))
-    if method in ("dop853", "rk4-fixed"):
+    if method in _CORE_METHODS:
         out = _fast(compiled, X0, P, tgrid, method, rtol, atol, max_steps, error_estimate,
                     threads)
     else:
-        out = _casadi_members(compiled, X0, P, tgrid, method, rtol, atol, max_steps,
-                              error_estimate)
+        out = _casadi_members(compiled, X0, P, tgrid, rtol, atol, max_steps, error_estimate)
     failures = {int(b): _member_error(compiled, out, int(b), X0[b])
                 for b in np.flatnonzero(out["status"] != 0)}
     solver = dict(out["solver"])
@@ -1013,35 +1047,9 @@ def integrate_batch(
                      out["warnings"]))
 
 
-def _casadi_members(compiled, X0, P, tgrid, method, rtol, atol, max_steps, error_estimate):
-    """Run cvodes or rk4 member by member, failures recorded."""
-    if method == "cvodes":
-        out = _cvodes_members(compiled, X0, P, tgrid, rtol, atol, max_steps, error_estimate)
-        out["solver"].pop("requested_method")
-        out["solver"]["compiled"] = "interpreted"
-        return out
-    B, n = X0.shape
-    N = tgrid.shape[0]
-    out: dict[str, Any] = {"x": np.full((B, N, n), np.nan), "status": np.zeros(B, dtype=int),
-           "t_fail": np.full(B, np.nan), "x_fail": np.full((B, n), np.nan),
-           "n_steps": np.zeros(B, dtype=int), "n_rhs": np.zeros(B, dtype=int),
-           "n_rejected": np.zeros(B, dtype=int), "warnings": [], "errors": {},
-           "error_estimate": np.full(B, np.nan), "error_position": np.full(B, np.nan)}
-    start = _time.perf_counter()
-    for b in range(B):
-        try:
-            X, solver = _casadi_path(compiled, X0[b], P[b], tgrid, method, rtol, atol,
-                                     max_steps)
-        except IntegrationError as exc:
-            out["status"][b] = -1
-            out["errors"][b] = exc
-            continue
-        out["x"][b] = X
-        if error_estimate:
-            est = _casadi_error_estimate(compiled, X0[b], P[b], tgrid, method, rtol, atol,
-                                         max_steps, X)
-            out["error_estimate"][b] = est["error_estimate"] or np.nan
-            out["error_position"][b] = est["error_estimate_position_m"] or np.nan
-    out["solver"] = {"method": method, "rtol": rtol, "atol": atol,
-                     "wall_time_s": _time.perf_counter() - start}
+def _casadi_members(compiled, X0, P, tgrid, rtol, atol, max_steps, error_estimate):
+    """Run CVODES member by member, failures recorded."""
+    out = _cvodes_members(compiled, X0, P, tgrid, rtol, atol, max_steps, error_estimate)
+    out["solver"].pop("requested_method")
+    out["solver"]["compiled"] = "interpreted"
     return out

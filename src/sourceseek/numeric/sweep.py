@@ -35,6 +35,7 @@ import numpy as np
 
 from sourceseek.core.errors import ParameterError, SourceseekError
 from sourceseek.core.params import check_positive
+from sourceseek.numeric import integrators
 from sourceseek.numeric.simulate import (
     DEFAULT_ATOL,
     DEFAULT_RTOL,
@@ -240,7 +241,6 @@ def sweep(
     chunk = int(chunk_size or DEFAULT_CHUNK)
     if chunk < 1:
         raise ParameterError(f"chunk_size must be >= 1, got {chunk_size!r}")
-    from sourceseek.numeric import integrators
     from sourceseek.numeric.simulate import _member_error
 
     ic, P = broadcast_members(compiled, ics, params)
@@ -285,8 +285,6 @@ def sweep(
 def _run_chunk(spec, X0: np.ndarray, P: np.ndarray, tgrid: np.ndarray, rtol: float,
                atol: float, max_steps: int, error_estimate: bool) -> Mapping[str, np.ndarray]:
     """One Dask task: compile (or load) the kernel on the worker, integrate its members."""
-    from sourceseek.numeric import integrators
-
     kernel = integrators.load_kernel(spec)
     res = kernel.run(X0, P, tgrid, rtol=rtol, atol=atol, max_steps=max_steps, threads=1)
     B = X0.shape[0]

@@ -85,7 +85,7 @@ def build_proof(reading: Reading | None = None, loop: ClosedLoop | None = None) 
     orient = rd.grad_perp
     sgn = -1 if orient == "minus90" else 1  # <grad_perp J, v> = sgn <grad J, [z4, -z3]>
     proof = Proof(PROOF_ID, TITLE, STATEMENT, list(HYPOTHESES),
-                  context={"reading": rd.as_dict(), "loop": loop.name, "J": "undefined J(z1, z2)"})
+                  context={"reading": rd.to_dict(), "loop": loop.name, "J": "undefined J(z1, z2)"})
     k1, k2, z3, z4 = S.k1, S.k2, S.z3, S.z4
     g = gradient_of_loop_field(loop)
     gp = perp(g, orient)
@@ -212,32 +212,6 @@ def build_proof(reading: Reading | None = None, loop: ClosedLoop | None = None) 
         "(strict concavity gives the latter but is not needed for it)."
     )
     return proof
-
-
-REPORT_SECTION = {"id": "prop1", "title": "Proposition 1: executable proof", "order": 20}
-
-
-def report_section(ctx):
-    """The report section: the proof under the paper's reading, step by step."""
-    from sourceseek.report.build import Section, proof_blocks, proof_witnesses
-
-    proof = build_proof()
-    sec = Section(REPORT_SECTION["id"], REPORT_SECTION["title"], REPORT_SECTION["order"])
-    sec.blocks = proof_blocks(proof, sec.id)
-    alt = build_proof(Reading(grad_perp="plus90"))
-    from sourceseek.report.document import Para
-
-    failed = [s.id for s in alt.steps if not s.ok]
-    sec.blocks.append(Para([
-        "Under the other reading (grad_perp = plus90) every step holds except: ",
-        ", ".join(failed) if failed else "none", "."]))
-    sec.results = {
-        "verified": proof.verified,
-        "steps": {s.id: s.status for s in proof.steps},
-        "plus90_failed_steps": failed,
-        "witnesses": proof_witnesses(proof),
-    }
-    return sec
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import sys
+from typing import TypedDict
 
 import numpy as np
 import sympy as sp
@@ -56,15 +57,22 @@ HYPOTHESES = [
     "omega0 sufficiently large",
     "averaging step: z3, z4, Delta (and z~1, z~2, e) approximately constant over a dither period",
 ]
+class _Measure(TypedDict):
+    ic: tuple[float, float, float]
+    omega0: float
+    T: float
+    from_t: float
+
+
 #: The run used to measure the slowness assumption numerically: Sec. V ESC parameters,
 #: the first initial condition, a large dither frequency.
-MEASURE = {"ic": (-7.0, 6.0, 90.0), "omega0": 100.0, "T": 6.0, "from_t": 2.0}
+MEASURE: _Measure = {"ic": (-7.0, 6.0, 90.0), "omega0": 100.0, "T": 6.0, "from_t": 2.0}
 
 
 def _measure_slowness(reading: Reading) -> dict:
     """Heading advance and position-oscillation radius per dither period along a simulation."""
-    from sourceseek.api import simulate
     from sourceseek.core.errors import IntegrationError
+    from sourceseek.studies.setup import simulate
 
     w0 = MEASURE["omega0"]
     P = 2 * math.pi / w0
@@ -106,7 +114,7 @@ def build_proof(reading: Reading | None = None) -> Proof:
     """
     rd = (reading or Reading()).resolved("esc")
     proof = Proof(PROOF_ID, TITLE, STATEMENT, list(HYPOTHESES),
-                  context={"reading": rd.as_dict(), "J": "eq:quadratic_J with symbolic c1, c2"})
+                  context={"reading": rd.to_dict(), "J": "eq:quadratic_J with symbolic c1, c2"})
     for st in A.appendix_steps(rd):
         proof.add(st)
     # --- the averaged system's Lyapunov argument, on the printed system --------------
@@ -260,30 +268,6 @@ def _conclusion(proof: Proof) -> str:
     else:
         parts.append("The corrected phase-locked model does not apply under this reading.")
     return " ".join(parts)
-
-
-REPORT_SECTION = {"id": "prop2", "title": "Proposition 2: executable proof and the Appendix",
-                  "order": 40}
-
-
-def report_section(ctx):
-    """The report section: every Appendix step and the Lyapunov argument, with statuses."""
-    from sourceseek.report.build import Section, proof_blocks, proof_witnesses
-    from sourceseek.report.document import Para
-
-    proof = build_proof()
-    sec = Section(REPORT_SECTION["id"], REPORT_SECTION["title"], REPORT_SECTION["order"])
-    failed = [s.id for s in proof.steps if s.status == "failed"]
-    sec.blocks = [Para(["Steps that do not follow: ", ", ".join(failed) or "none", "."]),
-                  *proof_blocks(proof, sec.id)]
-    sec.results = {
-        "verified": proof.verified,
-        "steps": {s.id: s.status for s in proof.steps},
-        "failed_steps": failed,
-        "slowness_measurement": proof.context.get("slowness_measurement", {}),
-        "witnesses": proof_witnesses(proof),
-    }
-    return sec
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,4 +1,7 @@
-"""Figures shared by the CLI and the analysis scripts (matplotlib, Agg backend).
+"""Figures shared by the CLI and the analysis scripts.
+
+Each function returns a :class:`matplotlib.figure.Figure` made without pyplot
+(no backend is chosen); write it with :mod:`sourceseek.report.figsave`.
 
 References
 ----------
@@ -8,46 +11,10 @@ References
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-__all__ = ["averaging_error_figure", "save_figure"]
-
-
-def save_files(fig, directory, name: str, dpi: int = 140) -> list[str]:
-    """Save `fig` as ``NAME.png`` and ``NAME.pdf`` in `directory` (made if missing), close it.
-
-    Returns
-    -------
-    list of str
-        The two paths written.
-    """
-    from pathlib import Path
-
-    d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for ext in ("png", "pdf"):
-        fig.savefig(d / f"{name}.{ext}", dpi=dpi)
-        paths.append(str(d / f"{name}.{ext}"))
-    plt.close(fig)
-    return paths
-
-
-def save_figure(fig, directory, name: str) -> str:
-    """Save `fig` as ``NAME.png`` and ``NAME.pdf`` in `directory`; return ``figures/NAME``."""
-    from pathlib import Path
-
-    d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
-    fig.savefig(d / f"{name}.png", dpi=150, bbox_inches="tight")
-    fig.savefig(d / f"{name}.pdf", bbox_inches="tight")
-    plt.close(fig)
-    return f"figures/{name}"
+__all__ = ["averaging_error_figure"]
 
 
 def averaging_error_figure(results, labels=None):
@@ -69,7 +36,8 @@ def averaging_error_figure(results, labels=None):
     if not isinstance(results, (list, tuple)):
         results = [results]
     labels = labels or [""] * len(results)
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    fig = Figure(figsize=(6.4, 4.4))
+    ax = fig.subplots()
     markers = ["o", "s", "^", "D"]
     for i, (res, lab) in enumerate(zip(results, labels, strict=True)):
         w = np.asarray(res.omega0)

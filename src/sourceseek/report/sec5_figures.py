@@ -1,7 +1,12 @@
-"""Drawing the reproduced figures of Sec. V (Matplotlib, Agg backend).
+"""The reproduced figures of Sec. V: their runs, numbers, drawings and captions.
 
-Helpers shared by the ``analysis/fig_*.py`` scripts. They draw from the
-JSON-ready traces and numbers of :mod:`sourceseek.studies.sec5`
+Each figure of :data:`sourceseek.studies.sec5.FIGURES` is made of four steps,
+named in its row of :data:`sourceseek.report.figures.SCRIPTS`: ``collect(name,
+quick)`` makes the runs (a dict that carries ``name``), a results function
+turns them into the JSON-ready numbers, a ``draw_*`` function returns the
+:class:`matplotlib.figure.Figure` (made without pyplot: no backend is chosen)
+and a caption function quotes the numbers. The drawings use the JSON-ready
+traces of :mod:`sourceseek.studies.sec5`
 (:meth:`~sourceseek.studies.sec5.RunRecord.to_dict` with ``trace=True``), so a
 figure can be redrawn from stored results without integrating again.
 
@@ -17,22 +22,21 @@ import math
 from collections.abc import Mapping, Sequence
 
 import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from sourceseek.core.readings import Reading  # noqa: E402
-from sourceseek.report.document import Num  # noqa: E402
-from sourceseek.studies import sec5 as R  # noqa: E402
-from sourceseek.symbolic.fields import get_field  # noqa: E402
+from sourceseek.core.readings import Reading
+from sourceseek.report.document import Num, joined
+from sourceseek.studies import sec5 as R
+from sourceseek.symbolic.fields import get_field
 
 __all__ = [
     "box_axes",
     "box_w",
+    "box_w_caption",
     "box_w_results",
     "boxplot_k",
+    "boxplot_k_caption",
     "boxplot_k_results",
     "draw_box_w",
     "draw_boxplot_k",
@@ -40,7 +44,9 @@ __all__ = [
     "draw_omega0_paths",
     "draw_omega0_time",
     "esc_trajectories",
+    "esc_trajectory_caption",
     "esc_trajectory_results",
+    "omega0_caption",
     "omega0_results",
     "omega0_sweep",
     "draw_gradient_trajectories",
@@ -52,13 +58,20 @@ __all__ = [
     "time_axes",
 ]
 
-_COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+_COLORS = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
 
 
 def grid(rows: int, cols: int, *, width: float = 3.2, height: float = 3.0):
-    """A figure with a rows x cols grid of axes (always a 2-D array)."""
-    fig, axes = plt.subplots(rows, cols, figsize=(width * cols, height * rows), squeeze=False)
-    return fig, axes
+    """A figure with a rows x cols grid of axes (always a 2-D array), each width x height [in]."""
+    fig = Figure(figsize=(width * cols, height * rows))
+    return fig, fig.subplots(rows, cols, squeeze=False)
+
+
+def _header(name: str) -> dict[str, str]:
+    """The keys every figure's results start with: its name, the paper's label, the script."""
+    spec = R.get_figure(name)
+    return {"figure": spec.name, "paper_figure": spec.paper_figure,
+            "script": f"analysis/{spec.script}.py"}
 
 
 def path_axes(ax, runs: Sequence[Mapping], *, title: str = "", source=(0.0, 0.0)) -> None:
@@ -178,47 +191,49 @@ def box_axes(ax, groups: Sequence[Sequence[float | None]], labels: Sequence[str]
 # gradient-law trajectory figures (Sec. V.A)
 # ---------------------------------------------------------------------------
 
-def gradient_trajectories(name: str) -> dict:
+def gradient_trajectories(name: str, quick: bool = False) -> dict:
     """The runs of the figure: per panel, the gains, the horizon and the four runs.
 
     Parameters
     ----------
     name : str
         The figure (``grad_quadratic`` or ``grad_cubic``).
+    quick : bool
+        Ignored: a reduced run makes the same runs (they take milliseconds).
 
     Returns
     -------
     dict
-        ``panels``: list of ``{set, k1, k2, T, runs}`` (runs with traces) and
-        ``reading``.
+        ``panels``: list of ``{set, k1, k2, T, runs}`` (runs with traces),
+        ``reading`` and ``name``.
     """
     spec = R.get_figure(name)
     rd = Reading(**spec.readings[0]).resolved("gradient")
     panels = []
     for set_name in spec.parameter_sets:
         ps = R.parameter_set(set_name)
-        recs = R.run_many("gradient", ps.field, ps, R.paper_ics(ps), rd, ps.T, keep=R.TRACE_POINTS)
+        recs = R.run_many("gradient", ps.field, ps, R.paper_ics(ps), reading=rd, T=ps.T,
+                          keep=R.TRACE_POINTS)
         panels.append({"set": set_name, "field": ps.field, "k1": ps["k1"], "k2": ps["k2"],
                        "T": ps.T, "records": recs})
-    return {"panels": panels, "reading": rd}
+    return {"name": name, "panels": panels, "reading": rd}
 
 
-def draw_gradient_trajectories(data: dict, out, name: str) -> list[str]:
-    """Draw the panels; save ``fig_<name>.png`` and ``.pdf`` in `out` (if given)."""
+def draw_gradient_trajectories(data: dict) -> Figure:
+    """One panel per gain pair: the paths from the four initial conditions."""
     panels = data["panels"]
     fig, axes = grid(1, len(panels))
     for ax, p, tag in zip(axes[0], panels, "abc", strict=False):
         path_axes(ax, R.run_dicts(p["records"]),
                   title=f"({tag}) k1 = {p['k1']:g}, k2 = {p['k2']:g}, t = {p['T']:g} s")
-    return R.save_figure(fig, out, R.get_figure(name).stem) if out is not None else []
+    fig.tight_layout()
+    return fig
 
 
-def gradient_trajectory_results(data: dict, name: str) -> dict:
+def gradient_trajectory_results(data: dict) -> dict:
     """The JSON-ready numbers of the figure."""
-    spec = R.get_figure(name)
     return {
-        "figure": name, "paper_figure": spec.paper_figure, "script": f"analysis/{spec.script}.py",
-        "reading": R.reading_label(data["reading"], "gradient"),
+        **_header(data["name"]), "reading": R.reading_label(data["reading"], "gradient"),
         "field_description": get_field(data["panels"][0]["field"]).description,
         "panels": [{"set": p["set"], "field": p["field"], "k1": p["k1"], "k2": p["k2"],
                     "T": p["T"], "runs": [R.run_numbers(r) for r in p["records"]],
@@ -267,8 +282,10 @@ def _reading_short(d: Mapping[str, str]) -> str:
 # Fig. 'boxplot of k' (Sec. V.A)
 # ---------------------------------------------------------------------------
 
-def boxplot_k(quick: bool) -> dict:
+def boxplot_k(name: str, quick: bool) -> dict:
     """T_s of the gradient law over the random initial positions, per gain value and reading.
+
+    A reduced run (`quick`) draws fewer initial positions and the first readings.
 
     Returns
     -------
@@ -280,7 +297,7 @@ def boxplot_k(quick: bool) -> dict:
     sz = R.study_sizes(quick)
     dist = R.get_distribution("gradient_quadratic")
     ics = dist.draw(sz.n_random)
-    spec = R.get_figure("grad_boxplot_k")
+    spec = R.get_figure(name)
     panels = []
     for set_name, par, values in (("grad_boxplot_k1", "k1", R.BOXPLOT_K1_VALUES),
                                   ("grad_boxplot_k2", "k2", R.BOXPLOT_K2_VALUES)):
@@ -291,14 +308,14 @@ def boxplot_k(quick: bool) -> dict:
             rd = Reading(**rdd).resolved("gradient")
             by[R.reading_label(rd, "gradient")] = [
                 R.ts_array(R.run_many("gradient", base.field, base.with_values(**{par: v}), ics,
-                                      rd, base.T)).tolist() for v in values]
+                                      reading=rd, T=base.T)).tolist() for v in values]
         panels.append({"set": set_name, "parameter": par, "fixed": other,
                        "fixed_value": base[other], "values": list(values), "by_reading": by})
-    return {"panels": panels, "n": sz.n_random, "distribution": dist.as_dict(),
+    return {"name": name, "panels": panels, "n": sz.n_random, "distribution": dist.to_dict(),
             "horizon": R.parameter_set("grad_boxplot_k1").T, "quick": quick}
 
 
-def draw_boxplot_k(data: dict, out) -> list[str]:
+def draw_boxplot_k(data: dict) -> Figure:
     """Two columns (k1 varied, k2 varied), one row per reading."""
     readings = list(data["panels"][0]["by_reading"])
     fig, axes = grid(len(readings), 2, width=3.6, height=2.8)
@@ -307,14 +324,13 @@ def draw_boxplot_k(data: dict, out) -> list[str]:
             box_axes(axes[i][j], p["by_reading"][lab], [f"{v:g}" for v in p["values"]],
                      horizon=data["horizon"], xlabel=p["parameter"],
                      title=f"({'ab'[j]}) {p['fixed']} = {p['fixed_value']:g}; {lab}")
-    return R.save_figure(fig, out, "fig_grad_boxplot_k") if out is not None else []
+    fig.tight_layout()
+    return fig
 
 
 def boxplot_k_results(data: dict) -> dict:
     """JSON-ready numbers of Fig. 'boxplot of k'."""
-    spec = R.get_figure("grad_boxplot_k")
-    return {"figure": spec.name, "paper_figure": spec.paper_figure,
-            "script": f"analysis/{spec.script}.py", "n": data["n"], "horizon": data["horizon"],
+    return {**_header(data["name"]), "n": data["n"], "horizon": data["horizon"],
             "distribution": data["distribution"]["description"], "quick": data["quick"],
             "panels": [{"parameter": p["parameter"], "fixed": p["fixed"],
                         "fixed_value": p["fixed_value"], "values": p["values"],
@@ -327,16 +343,18 @@ def boxplot_k_results(data: dict) -> dict:
 # ESC trajectories and omega0 sweeps (Sec. V.B)
 # ---------------------------------------------------------------------------
 
-def esc_trajectories(quick: bool) -> dict:
+def esc_trajectories(name: str, quick: bool) -> dict:
     """The four runs of Fig. 'Trajectories of robot in quadratic map', per reading.
+
+    A reduced run (`quick`) makes the same runs under the first readings only.
 
     Returns
     -------
     dict
         ``panels``: ``{set, field, ic, T}`` per panel (a) to (d); ``readings``:
-        the labels; ``records[(reading, panel)]``.
+        the labels; ``records[(reading, panel)]``; ``name``.
     """
-    spec = R.get_figure("esc_trajectories")
+    spec = R.get_figure(name)
     panels = []
     for set_name in spec.parameter_sets:
         ps = R.parameter_set(set_name)
@@ -351,12 +369,12 @@ def esc_trajectories(quick: bool) -> dict:
         labels.append(lab)
         for k, p in enumerate(panels):
             ps = R.parameter_set(p["set"])
-            records[lab, k] = R.simulate_run("esc", ps.field, ps, p["ic"], rd, ps.T,
+            records[lab, k] = R.simulate_run("esc", ps.field, ps, p["ic"], reading=rd, T=ps.T,
                                              keep=R.TRACE_POINTS)
-    return {"panels": panels, "readings": labels, "records": records}
+    return {"name": name, "panels": panels, "readings": labels, "records": records}
 
 
-def draw_esc_trajectories(data: dict, out) -> list[str]:
+def draw_esc_trajectories(data: dict) -> Figure:
     """One row per reading, one column per panel (a) to (d)."""
     fig, axes = grid(len(data["readings"]), len(data["panels"]), width=2.8, height=2.8)
     for i, lab in enumerate(data["readings"]):
@@ -365,14 +383,13 @@ def draw_esc_trajectories(data: dict, out) -> list[str]:
             path_axes(axes[i][k], R.run_dicts([rec]),
                       title=f"({'abcd'[k]}) {p['field']}, ({p['ic'][0]:g}, {p['ic'][1]:g}, "
                             f"{p['ic'][2]:g} deg)\n{_reading_short(rec.reading)}")
-    return R.save_figure(fig, out, "fig_esc_trajectories") if out is not None else []
+    fig.tight_layout()
+    return fig
 
 
 def esc_trajectory_results(data: dict) -> dict:
     """JSON-ready numbers of Fig. 'Trajectories of robot in quadratic map'."""
-    spec = R.get_figure("esc_trajectories")
-    return {"figure": spec.name, "paper_figure": spec.paper_figure,
-            "script": f"analysis/{spec.script}.py",
+    return {**_header(data["name"]),
             "panels": [{k: v for k, v in p.items()} for p in data["panels"]],
             "by_reading": {lab: [R.run_numbers(data["records"][lab, k])
                                  for k in range(len(data["panels"]))]
@@ -405,7 +422,7 @@ def omega0_sweep(name: str, quick: bool) -> dict:
         labels.append(lab)
         for i, ps in enumerate(sets):
             for j, ic in enumerate(ics):
-                records[lab, i, j] = R.simulate_run("esc", ps.field, ps, ic, rd, ps.T,
+                records[lab, i, j] = R.simulate_run("esc", ps.field, ps, ic, reading=rd, T=ps.T,
                                                     keep=R.TRACE_POINTS)
     return {"name": name, "sets": [{"omega0": ps["omega0"], "T": ps.T, "field": ps.field}
                                    for ps in sets],
@@ -413,7 +430,7 @@ def omega0_sweep(name: str, quick: bool) -> dict:
             "quick": quick, "sweep": spec.sweep}
 
 
-def draw_omega0_paths(data: dict, out) -> list[str]:
+def draw_omega0_paths(data: dict) -> Figure:
     """One row per reading, one column per omega0: the paths from every initial condition."""
     fig, axes = grid(len(data["readings"]), len(data["sets"]), width=2.8, height=2.8)
     for r, lab in enumerate(data["readings"]):
@@ -422,11 +439,11 @@ def draw_omega0_paths(data: dict, out) -> list[str]:
             path_axes(axes[r][i], R.run_dicts(recs),
                       title=f"omega0 = {s['omega0']:g} rad/s, t = {s['T']:g} s\n"
                             f"{_reading_short(recs[0].reading)}")
-    stem = R.get_figure(data["name"]).stem
-    return R.save_figure(fig, out, stem) if out is not None else []
+    fig.tight_layout()
+    return fig
 
 
-def draw_omega0_time(data: dict, out) -> list[str]:
+def draw_omega0_time(data: dict) -> Figure:
     """One row per omega0, columns z1(t) and z2(t); one line per reading (first IC)."""
     fig, axes = grid(len(data["sets"]), 2, width=4.0, height=2.2)
     for i, s in enumerate(data["sets"]):
@@ -437,15 +454,13 @@ def draw_omega0_time(data: dict, out) -> list[str]:
                       title=f"{which}(t), omega0 = {s['omega0']:g} rad/s, from "
                             f"({data['ics'][0][0]:g}, {data['ics'][0][1]:g}, "
                             f"{data['ics'][0][2]:g} deg)")
-    stem = R.get_figure(data["name"]).stem
-    return R.save_figure(fig, out, stem) if out is not None else []
+    fig.tight_layout()
+    return fig
 
 
 def omega0_results(data: dict) -> dict:
     """JSON-ready numbers of an omega0 sweep figure."""
-    spec = R.get_figure(data["name"])
-    return {"figure": spec.name, "paper_figure": spec.paper_figure,
-            "script": f"analysis/{spec.script}.py", "sweep": data["sweep"],
+    return {**_header(data["name"]), "sweep": data["sweep"],
             "quick": data["quick"], "sets": data["sets"], "ics": data["ics"],
             "by_reading": {lab: [[R.run_numbers(data["records"][lab, i, j])
                                   for j in range(len(data["ics"]))]
@@ -453,29 +468,39 @@ def omega0_results(data: dict) -> dict:
                            for lab in data["readings"]}}
 
 
-def box_w(quick: bool) -> dict:
-    """T_s of the ESC loop with a = 2 over random initial positions, per omega0 and reading."""
+def box_w(name: str, quick: bool) -> dict:
+    """T_s of the ESC loop with a = 2 over random initial positions, per omega0 and reading.
+
+    A reduced run (`quick`): fewer initial positions and omega0, a shorter horizon.
+
+    Returns
+    -------
+    dict
+        ``by_reading`` and ``failed``: per reading label, the T_s and the
+        number of failed runs per omega0; the sizes and gains; ``name``.
+    """
     sz = R.study_sizes(quick)
     dist = R.get_distribution("esc_quadratic")
     ics = dist.draw(sz.n_box_w)
     base = R.parameter_set("esc_box_w")
-    spec = R.get_figure("esc_box_w")
+    spec = R.get_figure(name)
     by, fails = {}, {}
     for rdd in _readings(spec, quick):
         rd = Reading(**rdd).resolved("esc")
         lab = R.reading_label(rd)
         groups, nf = [], []
         for w in sz.box_w_omega0:
-            recs = R.run_many("esc", base.field, base.with_values(omega0=w), ics, rd, sz.box_w_T)
+            recs = R.run_many("esc", base.field, base.with_values(omega0=w), ics, reading=rd,
+                              T=sz.box_w_T)
             groups.append(R.ts_array(recs).tolist())
             nf.append(sum(not r.ok for r in recs))
         by[lab], fails[lab] = groups, nf
-    return {"omega0": list(sz.box_w_omega0), "by_reading": by, "failed": fails,
-            "n": sz.n_box_w, "horizon": sz.box_w_T, "distribution": dist.as_dict(),
+    return {"name": name, "omega0": list(sz.box_w_omega0), "by_reading": by, "failed": fails,
+            "n": sz.n_box_w, "horizon": sz.box_w_T, "distribution": dist.to_dict(),
             "a": base["a"], "k1": base["k1"], "k2": base["k2"], "quick": quick}
 
 
-def draw_box_w(data: dict, out) -> list[str]:
+def draw_box_w(data: dict) -> Figure:
     """One panel per reading: T_s (first entry) per omega0."""
     labs = list(data["by_reading"])
     cols = 2
@@ -488,14 +513,13 @@ def draw_box_w(data: dict, out) -> list[str]:
                      kv.split("=") for kv in lab.split(", "))))
     for k in range(len(labs), rows * cols):
         axes[k // cols][k % cols].set_visible(False)
-    return R.save_figure(fig, out, "fig_esc_box_w") if out is not None else []
+    fig.tight_layout()
+    return fig
 
 
 def box_w_results(data: dict) -> dict:
     """JSON-ready numbers of Fig. 'box_w'."""
-    spec = R.get_figure("esc_box_w")
-    return {"figure": spec.name, "paper_figure": spec.paper_figure,
-            "script": f"analysis/{spec.script}.py", "omega0": data["omega0"], "n": data["n"],
+    return {**_header(data["name"]), "omega0": data["omega0"], "n": data["n"],
             "horizon": data["horizon"], "a": data["a"], "k1": data["k1"], "k2": data["k2"],
             "distribution": data["distribution"]["description"], "quick": data["quick"],
             "by_reading": {lab: [dict(_stats(ts), failed=f) for ts, f in zip(
@@ -520,8 +544,6 @@ def omega0_caption(res: dict, key: str, what: str) -> list:
     list
         Inline parts of the caption.
     """
-    from sourceseek.report.document import Num, joined
-
     quick = (" Quick run: the first omega0 values and readings only." if res.get("quick") else "")
     parts: list = [f"Fig. '{res['paper_figure']}' regenerated by {res['script']}: {what}"]
     ics = [["(", *joined([Num(f"{key}.ics.{j}.{c}", v, "g", "deg" if c == 2 else "")
@@ -534,4 +556,67 @@ def omega0_caption(res: dict, key: str, what: str) -> list:
                   ", " if i < len(res["sets"]) - 1 else ""]
     parts += [f", the other parameters those of the sweep {res['sweep']} (Sec. V.B), "
               "rows/lines: the readings named.", quick]
+    return parts
+
+
+def boxplot_k_caption(res: dict, key: str) -> list:
+    """The caption of Fig. 'boxplot of k', every number a Num of `res` (at `key`)."""
+    quick = (" Quick run: fewer initial positions per value, fewer readings." if res.get("quick")
+             else "")
+    parts: list = [f"Fig. '{res['paper_figure']}' regenerated by {res['script']}: T_s (first "
+                   "entry into the T_s ball about the source) of the gradient law on "
+                   "J = -z1^2 - z2^2 over ", Num(f"{key}.n", res["n"], "d"),
+                   " random initial positions (", res["distribution"], "), horizon ",
+                   Num(f"{key}.horizon", res["horizon"], "g", "s"), "."]
+    for i, p in enumerate(res["panels"]):
+        parts += [f" ({'ab'[i]}) {p['parameter']} = "]
+        for j, v in enumerate(p["values"]):
+            parts += [Num(f"{key}.panels.{i}.values.{j}", v, "g"),
+                      ", " if j < len(p["values"]) - 1 else ""]
+        parts += [" (chosen here: the paper does not give them), ", f"{p['fixed']} = ",
+                  Num(f"{key}.panels.{i}.fixed_value", p["fixed_value"], "g"), ";"]
+    parts += [" rows: the readings of grad_perp.", quick]
+    return parts
+
+
+def esc_trajectory_caption(res: dict, key: str) -> list:
+    """The caption of Fig. 'Trajectories of robot in quadratic map' (numbers of `res` at `key`)."""
+    p0 = res["panels"][0]["params"]
+    p2 = res["panels"][2]["params"]
+    parts: list = [f"Fig. '{res['paper_figure']}' regenerated by {res['script']}: the ESC "
+                   "law (washout state included) from the initial conditions of Sec. V.B, to "
+                   "horizons of "]
+    for k, p in enumerate(res["panels"]):
+        parts += [Num(f"{key}.panels.{k}.T", p["T"], "g", "s"), f" ({'abcd'[k]})",
+                  ", " if k < len(res["panels"]) - 1 else ""]
+    parts += ["; (a, b) quadratic map, a = ", Num(f"{key}.panels.0.params.a", p0["a"], "g"),
+              ", h = ", Num(f"{key}.panels.0.params.h", p0["h"], "g"),
+              ", C = ", Num(f"{key}.panels.0.params.C_z1", p0["C_z1"], "g"),
+              "; (c, d) J = -z1^2 - (z2 - z1^2)^2, h = ",
+              Num(f"{key}.panels.2.params.h", p2["h"], "g"), ", C = ",
+              Num(f"{key}.panels.2.params.C_z1", p2["C_z1"], "g"),
+              "; omega0 = ", Num(f"{key}.panels.0.params.omega0", p0["omega0"], "g", "rad/s"),
+              ", k1 = ", Num(f"{key}.panels.0.params.k1", p0["k1"], "g"),
+              ", k2 = ", Num(f"{key}.panels.0.params.k2", p0["k2"], "g"),
+              ". Rows: the readings named in each panel (a failed run is marked with its cause "
+              "and time)."]
+    return parts
+
+
+def box_w_caption(res: dict, key: str) -> list:
+    """The caption of Fig. 'box_w', every number a Num of `res` (at `key`)."""
+    quick = (" Quick run: fewer initial positions, omega0 and readings; shorter horizon."
+             if res.get("quick") else "")
+    parts: list = [f"Fig. '{res['paper_figure']}' regenerated by {res['script']}: T_s (first "
+                   "entry) of the ESC law on J = -z1^2 - z2^2 over ",
+                   Num(f"{key}.n", res["n"], "d"),
+                   " random initial positions (", res["distribution"], ") per omega0 = "]
+    for j, w in enumerate(res["omega0"]):
+        parts += [Num(f"{key}.omega0.{j}", w, "g"), ", " if j < len(res["omega0"]) - 1 else ""]
+    parts += [" rad/s (chosen here: the paper does not give them), a = ",
+              Num(f"{key}.a", res["a"], "g"), ", k1 = ",
+              Num(f"{key}.k1", res["k1"], "g"), ", k2 = ", Num(f"{key}.k2", res["k2"], "g"),
+              ", horizon ", Num(f"{key}.horizon", res["horizon"], "g", "s"),
+              "; one panel per reading (runs that never reach the ball, or fail, are "
+              "counted above the boxes).", quick]
     return parts

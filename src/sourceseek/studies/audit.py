@@ -56,11 +56,12 @@ import math
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
 from sourceseek.core.errors import UnknownNameError
-from sourceseek.core.params import SWEEPS, ParameterSet
+from sourceseek.core.params import NEXUS_DITHER_LIMIT, SWEEPS, TS_FRACTION, ParameterSet
 from sourceseek.core.readings import Reading
 from sourceseek.numeric.metrics import SETTLING_DEFINITIONS
 from sourceseek.studies import sec5 as R
@@ -114,7 +115,7 @@ class Evidence:
     unit: str = ""
     reading: str = ""
 
-    def as_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """JSON-ready (non-finite floats as None)."""
         v = self.value
         if isinstance(v, (float, np.floating)):
@@ -173,13 +174,13 @@ class ClaimResult:
         """
         return {"id": self.id, "claim": self.claim, "section": self.section,
                 "verdict": self.verdict, "reading": self.reading,
-                "evidence": [e.as_dict() for e in self.evidence]}
+                "evidence": [e.to_dict() for e in self.evidence]}
 
     def details(self) -> dict[str, object]:
         """Everything, JSON-ready (for the report's results)."""
         d = self.to_dict()
         d.update({"method": self.method, "per_reading": self.per_reading,
-                  "headline": [e.as_dict() for e in self.headline],
+                  "headline": [e.to_dict() for e in self.headline],
                   "figures": list(self.figures), "elapsed_s": round(self.elapsed_s, 3)})
         return d
 
@@ -253,7 +254,7 @@ def _universe(law: str, ts: bool = False) -> list[dict[str, str]]:
     """Every reading a claim is tested under, as dictionaries; the paper's first."""
     out = []
     for rd in R.reading_grid(law):
-        d = rd.as_dict()
+        d = rd.to_dict()
         if law == "gradient":
             d = {"grad_perp": d["grad_perp"]}
         if ts:
@@ -374,7 +375,8 @@ def _fmt_ic(ic) -> str:
 # statistics
 # ---------------------------------------------------------------------------
 
-def _spearman(x: Sequence[float], y: Sequence[float]) -> tuple[float, float]:
+def _spearman(x: Sequence[float] | np.ndarray, y: Sequence[float] | np.ndarray
+              ) -> tuple[float, float]:
     """Spearman's rho and its two-sided p-value; (nan, 1) for constant data.
 
     +inf values rank above every finite value (ties among themselves).
@@ -407,7 +409,7 @@ def _strictly_decreasing(seq: Sequence[float]) -> bool:
     return all(_less(b, a) for a, b in itertools.pairwise(seq))
 
 
-def _median(values: Sequence[float]) -> float:
+def _median(values: Sequence[float] | np.ndarray) -> float:
     """Median with +inf for censored values (+inf when half or more are censored)."""
     v = np.sort(np.asarray(values, dtype=float))
     if v.size == 0:
@@ -431,7 +433,7 @@ _PROP1_FIELDS = ("quadratic", "-z1**2 - 4*z2**2 + z1*z2")
 
 
 def _prop1(claim: Claim, ctx: AuditContext) -> ClaimResult:
-    from sourceseek.api import prove
+    from sourceseek.proofs import prove
     from sourceseek.symbolic.fields import get_field
 
     sz = ctx.sizes
@@ -453,13 +455,14 @@ def _prop1(claim: Claim, ctx: AuditContext) -> ClaimResult:
             for ic, (k1, k2) in zip(ics, gains, strict=True):
                 ps = base.with_values(k1=k1, k2=k2)
                 ps = ps.with_values(**{k: v for k, v in ctx.set_values.items() if k in ps.values})
-                rec = R.simulate_run("gradient", fname, ps, ic, rd, sz.prop1_T)
+                rec = R.simulate_run("gradient", fname, ps, ic, reading=rd, T=sz.prop1_T)
                 n += 1
                 if not rec.ok:
                     n_fail += 1
                     continue
                 if not rec.reached("settle"):
                     n_miss += 1
+                assert rec.d_final is not None  # set for every completed run
                 worst = max(worst, rec.d_final / rec.d0)
         lab = _label(r)
         evidence += [
@@ -496,6 +499,7 @@ def _prop1_V(claim: Claim, ctx: AuditContext) -> ClaimResult:
         loop = embedded_closed_loop(fld, _model_reading(r, "gradient"))
         V = prop1_lyapunov(loop)
         th = sp.Symbol("th", real=True)
+        assert fld.maximizer is not None  # the quadratic map has one
         zs1, zs2 = fld.maximizer
         at_source = sp.simplify(V.subs({S.z1: zs1, S.z2: zs2, S.z1_star: zs1, S.z2_star: zs2,
                                         S.z3: sp.cos(th), S.z4: sp.sin(th)}))
@@ -551,7 +555,7 @@ _GRAD_CUBIC = ("grad_cubic_a", "grad_cubic_b", "grad_cubic_c")
 
 def _panel_runs(ctx: AuditContext, name: str, rd: Reading, law: str = "gradient"):
     ps = ctx.pset(name)
-    return ps, R.run_many(law, ps.field, ps, R.paper_ics(ps), rd, ps.T)
+    return ps, R.run_many(law, ps.field, ps, R.paper_ics(ps), reading=rd, T=ps.T)
 
 
 def _converges(sets: Sequence[str]):
@@ -620,7 +624,7 @@ def _boxplot(set_name: str, parameter: str, values: Sequence[float], sign: int):
             xs, ys = [], []
             for v in values:
                 recs = R.run_many("gradient", base.field, base.with_values(**{parameter: v}), ics,
-                                  rd, base.T)
+                                  reading=rd, T=base.T)
                 ts = R.ts_array(recs, r[_TS_KEY])
                 xs += [v] * len(ts)
                 ys += list(ts)
@@ -676,7 +680,7 @@ def _esc_seeks(set_name: str):
             lab = _label(r)
             ok = True
             for ic in ics:
-                rec = R.simulate_run("esc", ps.field, ps, ic, rd, ps.T)
+                rec = R.simulate_run("esc", ps.field, ps, ic, reading=rd, T=ps.T)
                 if rec.ok:
                     evidence.append(Evidence(f"{_fmt_ic(ic)}: final distance", rec.d_final, "m",
                                              lab))
@@ -701,7 +705,8 @@ def _sweep(ctx: AuditContext, sweep_name: str) -> tuple[list[ParameterSet], list
 def _sweep_runs(ctx, sweep_name, rd, *, extend: bool):
     sets, ics = _sweep(ctx, sweep_name)
     cap = R.sweep_extension_cap(sweep_name, quick=ctx.quick) if extend else None
-    return sets, ics, {(i, j): R.simulate_run("esc", ps.field, ps, ic, rd, ps.T, extend_to=cap)
+    return sets, ics, {(i, j): R.simulate_run("esc", ps.field, ps, ic, reading=rd, T=ps.T,
+                                              extend_to=cap)
                        for i, ps in enumerate(sets) for j, ic in enumerate(ics)}
 
 
@@ -791,7 +796,8 @@ def _box_w(claim: Claim, ctx: AuditContext) -> ClaimResult:
         lab = _label(r)
         xs, ys = [], []
         for w in sz.box_w_omega0:
-            recs = R.run_many("esc", base.field, base.with_values(omega0=w), ics, rd, sz.box_w_T)
+            recs = R.run_many("esc", base.field, base.with_values(omega0=w), ics, reading=rd,
+                              T=sz.box_w_T)
             ts = R.ts_array(recs, r[_TS_KEY])
             xs += [w] * len(ts)
             ys += list(ts)
@@ -822,14 +828,15 @@ def _prop2_simulation(claim: Claim, ctx: AuditContext) -> ClaimResult:
         lab = _label(r)
         ok = True
         for ps in sets:
-            recs = R.run_many("esc", "quadratic", ps, ics, rd, ps.T)
-            worst = max((x.d_avg_tail / x.d0 if x.ok else math.inf) for x in recs)
+            recs = R.run_many("esc", "quadratic", ps, ics, reading=rd, T=ps.T)
+            # d_avg_tail is a float for a completed ESC run this long (period < T / 2)
+            worst = max((cast(float, x.d_avg_tail) / x.d0 if x.ok else math.inf) for x in recs)
             evidence.append(Evidence(f"largest |zbar - z*| / |z(0) - z*| over the last tenth of "
                                      f"T = {ps.T:g} s, omega0 = {ps['omega0']:g} rad/s", worst,
                                      "1", lab))
             last = ps is sets[-1]
             if last:
-                ok = worst <= R.TS_FRACTION
+                ok = worst <= TS_FRACTION
         outcomes.append((r, ok))
     evidence.append(Evidence("initial conditions near the source", sz.n_near, ""))
     d0 = _label(outcomes[0][0])
@@ -982,15 +989,15 @@ def _fan_concave(claim: Claim, ctx: AuditContext) -> ClaimResult:
 
 
 def _lab_omega0(claim: Claim, ctx: AuditContext) -> ClaimResult:
-    from sourceseek.studies.lab import monte_carlo
+    from sourceseek.studies.lab import LabResult, monte_carlo
 
     evidence, outcomes = [], []
     params = {k: v for k, v in ctx.set_values.items() if k != "omega0"} or None
-    studies: dict[tuple, object] = {}
+    studies: dict[tuple, LabResult] = {}
     for r in _universe("esc", ts=True):
         rd = _model_reading(r, "esc")
         lab = _label(r)
-        rk = tuple(sorted(rd.as_dict().items()))
+        rk = tuple(sorted(rd.to_dict().items()))
         if rk not in studies:
             studies[rk] = monte_carlo("esc", runs=R.LAB_RUNS, seed=R.LAB_SEED, reading=rd,
                                       params=params)
@@ -1013,32 +1020,32 @@ def _lab_omega0(claim: Claim, ctx: AuditContext) -> ClaimResult:
 
 
 def _drive_limit(claim: Claim, ctx: AuditContext) -> ClaimResult:
-    from sourceseek.studies.drive_loop import drive_study
+    from sourceseek.studies.drive_loop import DriveStudyResult, drive_study
 
     ran = tuple(SWEEPS["esc_experiment_omega0"].values)
     above = R.DRIVE_ABOVE_LIMIT_OMEGA0
-    assert min(above) > R.PAPER_DRIVE_LIMIT_OMEGA0 >= max(ran)
+    assert min(above) > NEXUS_DITHER_LIMIT >= max(ran)
     evidence, outcomes = [], []
-    studies: dict[tuple, dict] = {}
+    studies: dict[tuple, DriveStudyResult] = {}
     sv = {k: v for k, v in ctx.set_values.items() if k != "omega0"}
     for r in _universe("esc"):
         rd = _model_reading(r, "esc")
         lab = _label(r)
-        rk = tuple(sorted(rd.as_dict().items()))
+        rk = tuple(sorted(rd.to_dict().items()))
         if rk not in studies:
             studies[rk] = drive_study(list(ran + above), reading=rd, set_values=sv)
         out = studies[rk]
-        conv = out["converges_through_drive"]
+        conv = out.converges_through_drive
         keys = list(conv)
         ok_ran = all(conv[k] for k in keys[:len(ran)])
         fail_above = not any(conv[k] for k in keys[len(ran):])
         for k in keys:
-            evidence.append(Evidence(f"converges through the drive at omega0 = {k} rad/s",
+            evidence.append(Evidence(f"converges through the drive at omega0 = {k:g} rad/s",
                                      conv[k], "", lab))
-            evidence.append(Evidence(f"peak commanded wheel speed at omega0 = {k} rad/s",
-                                     out["wheel_speed_peak"][k], "rad/s", lab))
+            evidence.append(Evidence(f"peak commanded wheel speed at omega0 = {k:g} rad/s",
+                                     out.wheel_speed_peak[k], "rad/s", lab))
         outcomes.append((r, ok_ran and fail_above))
-    lim = next(iter(studies.values()))["limits"]
+    lim = next(iter(studies.values())).limits
     evidence.append(Evidence("wheel speed limit of the drive model", lim["wheel_speed_limit"],
                              "rad/s"))
     head = [e for e in evidence if e.reading == _label(outcomes[0][0])
@@ -1057,7 +1064,7 @@ def _not_testable(reason: str):
 # the registry
 # ---------------------------------------------------------------------------
 
-def _claim(id, claim, section, method, fn, figures=(), full_only=False) -> Claim:
+def _claim(id, claim, section, method, fn, *, figures=(), full_only=False) -> Claim:
     holder: dict[str, Claim] = {}
 
     def run(ctx: AuditContext) -> ClaimResult:
@@ -1093,7 +1100,7 @@ def _sweep_text(name: str) -> str:
             f"{', '.join(f'{x:g}' for x in sw.values)} rad/s")
 
 
-_BALL = f"{100 * R.TS_FRACTION:g}%"
+_BALL = f"{100 * TS_FRACTION:g}%"
 #: The point of the hand check of strict concavity of cubic_valley (d2J/dz2^2 = 4 z1^3 - 12 z2^2).
 HAND_CHECK_POINT = (0.5, 0.0)
 
@@ -1137,7 +1144,7 @@ _CLAIM_LIST: list[Claim] = [
         "strictly_concave, radially_unbounded, unique_critical_point, and the two conditions the "
         "proof actually uses (vdot_nonpositive, lasalle_only_source); the Hessian at "
         f"{HAND_CHECK_POINT}.",
-        _cubic_hypotheses, ("grad_cubic",)),
+        _cubic_hypotheses, figures=("grad_cubic",)),
     _claim(
         "grad_quadratic_converges",
         "The simulations confirm Proposition 1: from the four initial positions and for the three "
@@ -1145,7 +1152,7 @@ _CLAIM_LIST: list[Claim] = [
         "Sec. V.A, Fig. 'Trajectories of robot from four different initial positions'",
         "The gradient law from the four initial conditions for each gain pair, to the caption's "
         "running time.",
-        _converges(_GRAD_QUAD), ("grad_quadratic",)),
+        _converges(_GRAD_QUAD), figures=("grad_quadratic",)),
     _claim(
         "grad_quadratic_running_times",
         f"The running times t = {_times_text(_GRAD_QUAD)} s of panels {_panels_text(_GRAD_QUAD)} "
@@ -1153,7 +1160,7 @@ _CLAIM_LIST: list[Claim] = [
         "Sec. V.A, caption of Fig. 'Trajectories of robot from four different initial positions'",
         "T_s of each of the four runs per panel; whether the largest is within the caption's t, "
         "and whether the panels in the order of t are in the order of T_s.",
-        _running_times(_GRAD_QUAD), ("grad_quadratic",)),
+        _running_times(_GRAD_QUAD), figures=("grad_quadratic",)),
     _claim(
         "grad_small_k1_faster",
         "The robot achieves a faster source seeking motion when small k1 is used (k2 = "
@@ -1162,21 +1169,23 @@ _CLAIM_LIST: list[Claim] = [
         "T_s of the gradient law on the quadratic map from seeded random initial positions "
         "('gradient_quadratic') for each chosen k1; Spearman's rank correlation between k1 and "
         "T_s (claim: negative association of speed with k1, i.e. rho > 0).",
-        _boxplot("grad_boxplot_k1", "k1", R.BOXPLOT_K1_VALUES, +1), ("grad_boxplot_k",)),
+        _boxplot("grad_boxplot_k1", "k1", R.BOXPLOT_K1_VALUES, +1),
+        figures=("grad_boxplot_k",)),
     _claim(
         "grad_large_k2_faster",
         "The robot achieves a faster source seeking motion when large k2 is used (k1 = "
         f"{R.parameter_set('grad_boxplot_k2')['k1']:g} fixed).",
         "Sec. V.A, Fig. 'boxplot of k' (b)",
         "As for k1, with k2 varied (claim: rho(k2, T_s) < 0).",
-        _boxplot("grad_boxplot_k2", "k2", R.BOXPLOT_K2_VALUES, -1), ("grad_boxplot_k",)),
+        _boxplot("grad_boxplot_k2", "k2", R.BOXPLOT_K2_VALUES, -1),
+        figures=("grad_boxplot_k",)),
     _claim(
         "grad_cubic_converges",
         "For J = -z1^2 - (z2^2 - z1^3)^2 all trajectories converge to the origin.",
         "Sec. V.A, Fig. 'four trajectories in non-quadratic'",
         "The gradient law from the four initial conditions for each gain pair, to the caption's "
         "running time.",
-        _converges(_GRAD_CUBIC), ("grad_cubic",)),
+        _converges(_GRAD_CUBIC), figures=("grad_cubic",)),
     _claim(
         "grad_cubic_running_times",
         f"The running times t = {_times_text(_GRAD_CUBIC)} s of panels "
@@ -1184,7 +1193,7 @@ _CLAIM_LIST: list[Claim] = [
         "the source.",
         "Sec. V.A, caption of Fig. 'four trajectories in non-quadratic'",
         "As for the quadratic map.",
-        _running_times(_GRAD_CUBIC), ("grad_cubic",)),
+        _running_times(_GRAD_CUBIC), figures=("grad_cubic",)),
     _claim(
         "grad_cubic_gain_effect",
         "On J = -z1^2 - (z2^2 - z1^3)^2 the effect of k1 and k2 is in accordance with Fig. "
@@ -1192,7 +1201,7 @@ _CLAIM_LIST: list[Claim] = [
         "Sec. V.A, after Fig. 'four trajectories in non-quadratic'",
         "For each pair of panels that differ in one gain only, whether the panel the paper calls "
         "faster has the smaller T_s from each of the four initial conditions.",
-        _cubic_gain_effect, ("grad_cubic",)),
+        _cubic_gain_effect, figures=("grad_cubic",)),
     _claim(
         "esc_quadratic_seeks",
         f"With {_esc_text('esc_quadratic')} the ESC law solves the source-seeking problem on "
@@ -1200,7 +1209,7 @@ _CLAIM_LIST: list[Claim] = [
         "Sec. V.B, Fig. 'Trajectories of robot in quadratic map' (a), (b)",
         "The ESC loop (with the washout state) from both initial conditions, to the horizon of "
         "the parameter set; failures of the integration are recorded as evidence.",
-        _esc_seeks("esc_quadratic"), ("esc_trajectories",)),
+        _esc_seeks("esc_quadratic"), figures=("esc_trajectories",)),
     _claim(
         "esc_parabolic_seeks",
         f"With {_esc_text('esc_parabolic')} the ESC law still seeks the source of "
@@ -1208,7 +1217,7 @@ _CLAIM_LIST: list[Claim] = [
         f"{_ics_text(R.paper_ics(R.parameter_set('esc_parabolic')))}.",
         "Sec. V.B, Fig. 'Trajectories of robot in quadratic map' (c), (d)",
         "As for the quadratic map.",
-        _esc_seeks("esc_parabolic"), ("esc_trajectories",)),
+        _esc_seeks("esc_parabolic"), figures=("esc_trajectories",)),
     _claim(
         "prop2_average_convergence",
         "Proposition 2: for quadratic J, any positive gains and sufficiently large omega0, the "
@@ -1234,7 +1243,7 @@ _CLAIM_LIST: list[Claim] = [
         "with what SymPy derives from the model's ESC loop under the Appendix's freezing "
         "assumptions, per reading (the derivation has no initial state: washout_init plays no "
         "part).",
-        _appendix_matrix, (), full_only=True),
+        _appendix_matrix, full_only=True),
     _claim(
         "prop2_averaged_system",
         "The averaged system approximates the average trajectories of the ESC loop for "
@@ -1244,7 +1253,7 @@ _CLAIM_LIST: list[Claim] = [
         "e(omega0) = max_t |zbar - "
         "zhat| of the paper's averaged system against the full loop from the study's default "
         "initial condition; holds when the study finds that it tends to zero.",
-        _averaged_system, (), full_only=True),
+        _averaged_system, full_only=True),
     _claim(
         "esc_quadratic_omega0_slower",
         "The higher omega0 results in the slower overall robot motion (quadratic map, omega0 = "
@@ -1254,7 +1263,7 @@ _CLAIM_LIST: list[Claim] = [
         "caption's t, doubled while the robot has not reached the ball, up to the longest t); "
         "holds when T_s strictly increases with omega0 from each initial condition.",
         _omega0_slower("esc_quadratic_omega0"),
-        ("esc_omega0_quadratic", "esc_omega0_quadratic_time")),
+        figures=("esc_omega0_quadratic", "esc_omega0_quadratic_time")),
     _claim(
         "esc_quadratic_omega0_smaller_oscillations",
         "The higher omega0 results in lower amplitude oscillations (quadratic map).",
@@ -1263,7 +1272,7 @@ _CLAIM_LIST: list[Claim] = [
         "to the caption's t; holds when it strictly decreases with omega0 from each initial "
         "condition.",
         _omega0_oscillations("esc_quadratic_omega0"),
-        ("esc_omega0_quadratic", "esc_omega0_quadratic_time")),
+        figures=("esc_omega0_quadratic", "esc_omega0_quadratic_time")),
     _claim(
         "esc_quadratic_omega0_running_times",
         f"The running times {_sweep_text('esc_quadratic_omega0')} are the times the robot "
@@ -1272,7 +1281,7 @@ _CLAIM_LIST: list[Claim] = [
         f"Whether every run reaches the {_BALL} ball within its t, and whether T_s is in the "
         "order of t.",
         _omega0_running_times("esc_quadratic_omega0"),
-        ("esc_omega0_quadratic", "esc_omega0_quadratic_time")),
+        figures=("esc_omega0_quadratic", "esc_omega0_quadratic_time")),
     _claim(
         "esc_box_w_slower",
         "The larger the frequency omega0, the more time the robot takes to reach the source "
@@ -1283,7 +1292,7 @@ _CLAIM_LIST: list[Claim] = [
         "T_s of the ESC loop (a as the caption gives it) from seeded random initial positions "
         "('esc_quadratic') for each chosen omega0; Spearman's rank correlation between omega0 "
         "and T_s (claim: rho > 0).",
-        _box_w, ("esc_box_w",)),
+        _box_w, figures=("esc_box_w",)),
     _claim(
         "esc_parabolic_omega0_slower",
         "A similar effect of omega0 on the settling time in the non-quadratic map (omega0 = "
@@ -1292,14 +1301,14 @@ _CLAIM_LIST: list[Claim] = [
         "Sec. V.B, Fig. 'four-w-non', Fig. 'p_t_ESC_w_z_n'",
         "As for the quadratic map.",
         _omega0_slower("esc_parabolic_omega0"),
-        ("esc_omega0_parabolic", "esc_omega0_parabolic_time")),
+        figures=("esc_omega0_parabolic", "esc_omega0_parabolic_time")),
     _claim(
         "esc_parabolic_omega0_smaller_oscillations",
         "In the non-quadratic map too, higher omega0 gives lower amplitude oscillations.",
         "Sec. V.B, Fig. 'four-w-non' ('a similar observation')",
         "As for the quadratic map.",
         _omega0_oscillations("esc_parabolic_omega0"),
-        ("esc_omega0_parabolic", "esc_omega0_parabolic_time")),
+        figures=("esc_omega0_parabolic", "esc_omega0_parabolic_time")),
     _claim(
         "esc_parabolic_omega0_running_times",
         f"The running times {_sweep_text('esc_parabolic_omega0')} are the times the robot "
@@ -1307,7 +1316,7 @@ _CLAIM_LIST: list[Claim] = [
         "Sec. V.B, captions of Fig. 'four-w-non' and Fig. 'p_t_ESC_w_z_n'",
         "As for the quadratic map.",
         _omega0_running_times("esc_parabolic_omega0"),
-        ("esc_omega0_parabolic", "esc_omega0_parabolic_time")),
+        figures=("esc_omega0_parabolic", "esc_omega0_parabolic_time")),
     _claim(
         "sensor_monotone_extremum",
         "Despite the hysteresis of the piezoresistive sensors, the control laws seek the source: "
@@ -1345,7 +1354,7 @@ _CLAIM_LIST: list[Claim] = [
     _claim(
         "drive_omega0_limit",
         "In the experiments using the Nexus robot, implementing a dither frequency higher than "
-        f"{R.PAPER_DRIVE_LIMIT_OMEGA0:g} rad/s was not possible due to the hardware and physical "
+        f"{NEXUS_DITHER_LIMIT:g} rad/s was not possible due to the hardware and physical "
         "limitation of the wheels (the experiments ran omega0 = "
         f"{', '.join(f'{x:g}' for x in SWEEPS['esc_experiment_omega0'].values)} rad/s and "
         "reached the source).",

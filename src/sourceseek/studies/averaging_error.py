@@ -32,20 +32,21 @@ References
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import sympy as sp
 
-from sourceseek.api import resolve_setup
 from sourceseek.codegen import generate as codegen
 from sourceseek.core.errors import IntegrationError, ParameterError
 from sourceseek.core.params import check_positive
 from sourceseek.core.readings import Reading
 from sourceseek.numeric.simulate import integrate
+from sourceseek.studies.setup import resolve_setup
 from sourceseek.symbolic import averaging, model
 from sourceseek.symbolic import symbols as S
 from sourceseek.symbolic.fields import Field
@@ -122,9 +123,10 @@ class AveragingErrorResult:
     order_corrected_tail: float | None = None
     verdict_paper: str = ""
     verdict_corrected: str = ""
-    notes: list[str] = field(default_factory=list)
+    # dataclasses.field: the attribute `field` above shadows the name in this class body
+    notes: list[str] = dataclasses.field(default_factory=list)
     wall_time_s: float = 0.0
-    curves: dict = field(default_factory=dict, repr=False)
+    curves: dict = dataclasses.field(default_factory=dict, repr=False)
 
     def to_dict(self) -> dict:
         """JSON-ready dictionary (without the curves)."""
@@ -245,7 +247,7 @@ def _grid(T: float, omega0: float) -> tuple[float, int, int]:
     return dt, m, K
 
 
-def _full_average(compiled, ic, params, T, omega0, rtol, atol):
+def _full_average(compiled, ic, params, T, *, omega0, rtol, atol):
     dt, m, K = _grid(T, omega0)
     tr = integrate(compiled, ic, params, (K + m) * dt, samples=K + m + 1, rtol=rtol, atol=atol,
                    max_steps=1_000_000)
@@ -304,7 +306,7 @@ def averaging_error_sweep(
     """
     key = None
     if isinstance(field, str):
-        rd_items = tuple(sorted((reading.as_dict() if isinstance(reading, Reading)
+        rd_items = tuple(sorted((reading.to_dict() if isinstance(reading, Reading)
                                  else dict(reading or {})).items()))
         key = (field, tuple(float(x) for x in ic), tuple(float(w) for w in omega0), float(T),
                params, tuple(sorted(dict(set_values or {}).items())), rd_items, rtol, atol,
@@ -354,8 +356,9 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
     for w in omegas:
         vals = dict(base, omega0=w)
         try:
-            t, zbar, tr = _full_average(full, ic, vals, T, w, rtol, atol)
-            _, zbar_t, _ = _full_average(full, ic, vals, T, w, rtol / 100, atol / 100)
+            t, zbar, tr = _full_average(full, ic, vals, T, omega0=w, rtol=rtol, atol=atol)
+            _, zbar_t, _ = _full_average(full, ic, vals, T, omega0=w, rtol=rtol / 100,
+                                          atol=atol / 100)
         except IntegrationError as exc:
             ep.append(None)
             ec.append(None)
@@ -374,7 +377,7 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
         else:
             ep.append(None)
         if pl is not None:
-            zc = _corrected_prediction(corrected, layer, ic, vals, t, w, kappa)
+            zc = _corrected_prediction(corrected, layer, ic, vals, t, omega0=w, kappa=kappa)
             ec.append(float(np.max(np.linalg.norm(zbar - zc, axis=1))))
             curve["corrected"] = zc
         else:
@@ -403,14 +406,14 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
         ic=[float(x) for x in ic],
         T=T,
         params={k: float(v) for k, v in base.items() if k != "omega0"},
-        reading=rd.as_dict(),
+        reading=rd.to_dict(),
         notes=notes,
         wall_time_s=time.perf_counter() - start,
         curves=curves,
     )
 
 
-def _corrected_prediction(corrected, layer, ic, vals, t, omega0, kappa) -> np.ndarray:
+def _corrected_prediction(corrected, layer, ic, vals, t, *, omega0, kappa) -> np.ndarray:
     """Composite prediction: the outer averaged solution plus the locking layer's correction.
 
     The layer runs in tau = omega0 t on a grid aligned with the sample times

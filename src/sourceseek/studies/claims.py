@@ -66,6 +66,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from functools import lru_cache
+from typing import cast
 
 import numpy as np
 import sympy as sp
@@ -77,6 +78,7 @@ from sourceseek.core.limits import symbolic_time_limit
 from sourceseek.core.params import default_parameter_set
 from sourceseek.core.readings import Reading
 from sourceseek.numeric import certify as C
+from sourceseek.studies import global_checks as G
 from sourceseek.studies.critical import (
     FieldData,
     compile_both,
@@ -157,7 +159,8 @@ def make_region(fld: Field, bounds: Sequence[float] | None = None) -> C.Region:
     if len(b) != 4:
         raise ParameterError("region needs four numbers: z1min z1max z2min z2max")
     if fld.d_min is not None:
-        reg = C.Region(*b, exclude_center=tuple(fld.center), exclude_radius=fld.d_min)
+        reg = C.Region(*b, exclude_center=cast(tuple[float, float], tuple(fld.center)),
+                       exclude_radius=fld.d_min)
         if reg.box_excluded((reg.z1min, reg.z2min), (reg.z1max, reg.z2max)):
             raise ParameterError(f"region {reg.describe()} has no point in the field's active "
                                  f"area ({fld.active_region})")
@@ -255,6 +258,8 @@ def vdot_expression(fld: Field, reading: Reading | None = None) -> dict[str, obj
     conc = _concrete(generic, fld)
     loop = embedded_closed_loop(fld, rd)
     direct = lyapunov_derivative(prop1_lyapunov(loop), loop)
+    if fld.parameters:  # the loop keeps the field's parameters as symbols; fld.J has values
+        direct = direct.subs(dict(fld.parameters))
     args = [S.z1, S.z2, S.z3, S.z4, S.k1, S.k2]
     if fld.is_polynomial:
         ok = sp.expand(conc - direct) == 0
@@ -413,8 +418,9 @@ def _check_vdot(fd, region, method, budget, grid_n, reading) -> C.CheckResult:
                                     relation="<=0", name="vdot_nonpositive",
                                     label="-dV/dt / k1" if v["factors"] else "-dV/dt")
     res = _run(system, region, method, max_boxes=budget, grid_n=grid_n, n_extra=48)
+    fd.cache["vdot_core"] = v["core"]  # for the global verdict (exact factorization)
     par = ("k1 treated as a positive parameter: dV/dt = k1 * W, W certified (for every "
-           "k1 > 0); k2 cancels") if "k1" in " ".join(v["factors"]) else (
+           "k1 > 0); k2 cancels") if "k1" in " ".join(cast(list[str], v["factors"])) else (
         f"gains set to {v['substituted']}")
     return _with(res, "vdot_nonpositive", detail=f"{res.detail}; {par}",
                  expression=sp.sstr(v["generic"]), parameters=par, specialisation_checked=v[
@@ -427,7 +433,7 @@ def _check_concave(fd, region, method, budget, grid_n) -> C.CheckResult:
     system = C.InequalitySystem("strictly_concave", ("z1", "z2"), ("-J_z1z1", "det H"),
                                 (True, True), ifn, nfn)
     res = _run(system, region, method, max_boxes=budget, grid_n=grid_n, n_extra=1)
-    extra = {}
+    extra: dict[str, object] = {}
     if res.status == "fails":
         # look for a point that refutes concavity itself (H not negative semidefinite)
         ifn2, nfn2 = compile_both([-h11, -h22, h11 * h22 - h12**2], [S.z1, S.z2])
@@ -461,6 +467,7 @@ def _point_witness(p: C.CriticalPoint, **more) -> dict:
         w["exact"] = list(p.exact)
     if p.radius is not None:
         w["radius"] = p.radius
+        assert p.radius_bounds is not None  # a circle has both
         w["radius_bounds"] = list(p.radius_bounds)
     w.update(more)
     return w
@@ -470,7 +477,7 @@ def _check_critical(fd, region, method, budget, grid_n, t0) -> C.CheckResult:
     cs = critical_points(fd.fld, region, method, max_boxes=budget, grid_n=grid_n, _fd=fd)
     cert = [p for p in cs.points if p.certified]
     circles = [p for p in cert if p.radius is not None]
-    pts = [p.as_dict() for p in cs.points]
+    pts = [p.to_dict() for p in cs.points]
     info = {"critical_points": pts, "search": cs.method, "complete": cs.complete,
             "undecided_boxes": [list(u) for u in cs.undecided][:C.MAX_LISTED],
             "undecided_count": len(cs.undecided)}
@@ -516,6 +523,7 @@ def _lasalle_grid_ratio(fd: FieldData, reading: Reading, region: C.Region, n: in
     x = np.linspace(region.z1min, region.z1max, n)
     y = np.linspace(region.z2min, region.z2max, n)
     Z1, Z2 = np.meshgrid(x, y, indexing="ij")
+    assert fd.grad_np is not None  # set by field_data
     with np.errstate(all="ignore"):
         g1, g2 = (np.broadcast_to(np.asarray(v, dtype=float), Z1.shape)
                   for v in fd.grad_np(Z1, Z2))
@@ -535,7 +543,7 @@ def _lasalle_grid_ratio(fd: FieldData, reading: Reading, region: C.Region, n: in
 def _check_lasalle(fd, region, method, budget, grid_n, reading, t0) -> C.CheckResult:
     rd = reading.resolved("gradient")
     lr = lasalle_ratio(rd.grad_perp)
-    rho = [sp.sstr(r) for r in lr["rho"]]
+    rho = [sp.sstr(r) for r in cast(list[sp.Expr], lr["rho"])]
     cs = critical_points(fd.fld, region, method, max_boxes=budget, grid_n=grid_n, _fd=fd)
     cert = [p for p in cs.points if p.certified]
     # "the source": an isolated maximizer; a circle of maxima is not one point
@@ -544,8 +552,8 @@ def _check_lasalle(fd, region, method, budget, grid_n, reading, t0) -> C.CheckRe
                     key=lambda p: p.is_maximizer)  # non-maximizers first
     unknown = [p for p in cert if p.kind == "degenerate"]
     info = {"rho": rho, "reduction_exact": bool(lr["nonzero"]),
-            "critical_points": [p.as_dict() for p in cs.points],
-            "other_critical_points": [p.as_dict() for p in others],
+            "critical_points": [p.to_dict() for p in cs.points],
+            "other_critical_points": [p.to_dict() for p in others],
             "search": cs.method, "complete": cs.complete}
     if method == "grid":
         info["grid_ratio"] = _lasalle_grid_ratio(fd, reading, region, max(21, grid_n // 4))
@@ -629,9 +637,10 @@ def _sos_proper(negJ: sp.Expr) -> str | None:
     return None
 
 
-def _circle_evidence(fd: FieldData, region: C.Region, center) -> list[list[float]]:
+def _circle_evidence(fd: FieldData, region: C.Region, center) -> list[list[float | None]]:
     r0 = max(abs(v) for v in region.bounds) or 1.0
-    out = []
+    assert fd.J_np is not None  # set by field_data
+    out: list[list[float | None]] = []
     ang = np.linspace(-math.pi, math.pi, 721)
     for k in range(0, 11, 2):
         r = r0 * 2.0**k
@@ -880,7 +889,8 @@ def _averaged_claim(region: C.Region, method: str, budget: int, grid_n: int,
     av = averaged_vdot()
     if av is None:
         return None
-    zt1a, zt2a = av["states"][0], av["states"][1]
+    states = cast(Sequence[sp.Symbol], av["states"])
+    zt1a, zt2a = states[0], states[1]
     params = [S.C_z1, S.C_z2, S.c1, S.c2]
     variables = [zt1a, zt2a, S.theta, *params]
     ranges = {zt1a.name: (region.z1min, region.z1max), zt2a.name: (region.z2min, region.z2max),
@@ -920,6 +930,8 @@ class FieldCheck:
         By claim name (:data:`certify.CLAIMS` first, then the Prop. 2 checks).
     time_s : float
         Total wall time [s].
+    scope : str
+        ``global`` (whole plane) or ``region`` (the region only).
     """
 
     field: Field
@@ -927,24 +939,26 @@ class FieldCheck:
     method: str
     checks: dict
     time_s: float
+    scope: str = "region"
 
-    def as_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """The JSON of ``sourceseek check --json``."""
         return {
+            "scope": self.scope,
             "field": self.field.name if self.field.name != "expr" else sp.sstr(self.field.J),
             "expression": sp.sstr(self.field.J),
             "region": self.region.bounds,
-            "region_detail": self.region.as_dict(),
+            "region_detail": self.region.to_dict(),
             "method": self.method,
-            "checks": {k: v.as_dict() for k, v in self.checks.items()},
+            "checks": {k: v.to_dict() for k, v in self.checks.items()},
             "time_s": round(self.time_s, 4),
         }
 
 
 def check_field(fld: Field | str, region: C.Region | Sequence[float] | None = None,
                 method: str = "interval", *, max_boxes: int = 20000, grid_n: int = 101,
-                reading: Reading | None = None, claims: Sequence[str] | None = None
-                ) -> FieldCheck:
+                reading: Reading | None = None, claims: Sequence[str] | None = None,
+                scope: str | None = None) -> FieldCheck:
     """Run every check on a field.
 
     Parameters
@@ -963,6 +977,12 @@ def check_field(fld: Field | str, region: C.Region | Sequence[float] | None = No
         Reading of the text (grad_perp).
     claims : sequence of str, optional
         Subset of checks to run (default: all).
+    scope : {"global", "region"}, optional
+        ``global`` (the default when no region is given and the method is
+        ``interval``): each hypothesis over the whole plane and every heading,
+        the region serving as the inner box of the proof
+        (:mod:`sourceseek.studies.global_checks`). ``region`` (the default when a
+        region is given, and always for the grid method): on the region only.
 
     Returns
     -------
@@ -970,10 +990,11 @@ def check_field(fld: Field | str, region: C.Region | Sequence[float] | None = No
     """
     with symbolic_time_limit(f"checking the field {getattr(fld, 'name', fld)!r}"):
         return _check_field(fld, region, method, max_boxes=max_boxes, grid_n=grid_n,
-                            reading=reading, claims=claims)
+                            reading=reading, claims=claims, scope=scope)
 
 
-def _check_field(fld, region, method, *, max_boxes, grid_n, reading, claims) -> FieldCheck:
+def _check_field(fld, region, method, *, max_boxes, grid_n, reading, claims,
+                 scope=None) -> FieldCheck:
     if method not in C.METHODS:
         raise ParameterError(f"method must be one of {', '.join(C.METHODS)}, got {method!r}")
     t_all = time.perf_counter()
@@ -986,9 +1007,20 @@ def _check_field(fld, region, method, *, max_boxes, grid_n, reading, claims) -> 
         reg = make_region(fld, region)
     rd = reading or Reading()
     fd = field_data(fld)
+    if scope is None:
+        scope = "global" if region is None and method == "interval" else "region"
+    if scope not in C.SCOPES:
+        raise ParameterError(f"scope must be one of {', '.join(C.SCOPES)}, got {scope!r}")
+    if scope == "global" and method != "interval":
+        raise ParameterError("a global verdict needs --method interval (a grid never proves)")
     want = list(claims) if claims else [*C.CLAIMS, "quadratic_hypothesis",
                                          "averaged_vdot_nonpositive"]
+    if "hessian_negative_definite" in want:  # computed with strictly_concave
+        want = [w for w in want if w != "hessian_negative_definite"]
+        if "strictly_concave" not in want:
+            want.append("strictly_concave")
     out: dict[str, C.CheckResult] = {}
+    r: C.CheckResult | None
     for name in want:
         t0 = time.perf_counter()
         if name == "vdot_nonpositive":
@@ -1014,4 +1046,20 @@ def _check_field(fld, region, method, *, max_boxes, grid_n, reading, claims) -> 
         else:
             raise ParameterError(f"unknown check {name!r}")
         out[name] = replace(r, time_s=time.perf_counter() - t0)
-    return FieldCheck(fld, reg, method, out, time.perf_counter() - t_all)
+    if scope == "global":
+        av = averaged_vdot() if "averaged_vdot_nonpositive" in out else None
+        lr = lasalle_ratio(rd.resolved("gradient").grad_perp)
+        extra = {"vdot_core": fd.cache.get("vdot_core"),
+                 "averaged_core": (_factor_positive(av["expr"], (S.a, S.k1, S.k2, S.omega0))[0]
+                                   if av is not None else None),
+                 "lasalle_nonzero": bool(lr["nonzero"])}
+        out = G.globalize(fd, out, reg, max_boxes, extra)
+    elif "strictly_concave" in out:
+        sc, hnd = G.concavity_on_region(fd, out["strictly_concave"])
+        out = {k: v for k, v in out.items()}
+        out["strictly_concave"] = sc
+        items = list(out.items())
+        i = [k for k, _ in items].index("strictly_concave")
+        items.insert(i + 1, ("hessian_negative_definite", hnd))
+        out = dict(items)
+    return FieldCheck(fld, reg, method, out, time.perf_counter() - t_all, scope)

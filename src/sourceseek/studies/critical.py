@@ -30,14 +30,20 @@ References
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 
 import sympy as sp
 
 from sourceseek.codegen.generate import numpy_function
-from sourceseek.codegen.interval import ball, exact_ball, interval_function, working_precision
+from sourceseek.codegen.interval import (
+    IntervalFunction,
+    ball,
+    exact_ball,
+    interval_function,
+    working_precision,
+)
 from sourceseek.numeric import certify as C
 from sourceseek.symbolic import symbols as S
 from sourceseek.symbolic.exprparse import as_expr
@@ -60,7 +66,8 @@ def exact_rational(expr: sp.Expr) -> sp.Expr:
     return expr.xreplace(floats) if floats else expr
 
 
-def compile_both(exprs: Sequence[sp.Expr], variables: Sequence[sp.Symbol]):
+def compile_both(exprs: Sequence[sp.Expr], variables: Sequence[sp.Symbol]
+                 ) -> tuple[IntervalFunction, Callable]:
     """Interval and NumPy functions of `variables` computing `exprs` (Floats made exact).
 
     Parameters
@@ -98,18 +105,20 @@ class FieldData:
         Their NumPy forms.
     cache : dict
         Results computed once per field (radial center, critical points).
+
+    The compiled functions are None only until :func:`field_data` sets them.
     """
 
     fld: Field
     J: sp.Expr
     grad: tuple[sp.Expr, sp.Expr]
     hess: tuple[sp.Expr, sp.Expr, sp.Expr]
-    J_i: object = None
-    grad_i: object = None
-    hess_i: object = None
-    grad_np: object = None
-    hess_np: object = None
-    J_np: object = None
+    J_i: IntervalFunction | None = None
+    grad_i: IntervalFunction | None = None
+    hess_i: IntervalFunction | None = None
+    grad_np: Callable | None = None
+    hess_np: Callable | None = None
+    J_np: Callable | None = None
     cache: dict = field(default_factory=dict)
 
 
@@ -234,8 +243,8 @@ def _real_roots_in(poly: sp.Poly, lo: float, hi: float, eps: Fraction) -> list[_
     return out
 
 
-def _critical_resultant(fd: FieldData, region: C.Region, max_boxes: int
-                        ) -> C.CriticalSearch | None:
+def _critical_resultant(fd: FieldData, region: C.Region, max_boxes: int,
+                        classify: Callable | None = None) -> C.CriticalSearch | None:
     """Critical points of a polynomial field by resultants (None if not applicable).
 
     Every common zero (x, y) of J_z1 and J_z2 has x a root of
@@ -243,6 +252,8 @@ def _critical_resultant(fd: FieldData, region: C.Region, max_boxes: int
     roots in the region are isolated exactly; each pair is one candidate,
     decided exactly (rational) or by interval exclusion / Krawczyk in a box
     inside the pair's isolating intervals, where it is the only possible zero.
+    ``classify(point, J(point))``, when given, decides a degenerate exact
+    critical point instead of the certification of J(p) - J >= 0 on the region.
     """
     J = fd.J
     if not J.is_polynomial(S.z1, S.z2):
@@ -265,7 +276,7 @@ def _critical_resultant(fd: FieldData, region: C.Region, max_boxes: int
     points, undecided = [], []
     for xr in xs:
         for yr in ys:
-            cand = _decide_candidate(fd, region, xr, yr, max_boxes)
+            cand = _decide_candidate(fd, region, xr, yr, max_boxes, classify)
             if cand == "none":
                 continue
             if cand == "undecided":
@@ -279,7 +290,8 @@ def _critical_resultant(fd: FieldData, region: C.Region, max_boxes: int
                                     "(exact isolation), each candidate decided"))
 
 
-def _decide_candidate(fd: FieldData, region: C.Region, xr: _Root, yr: _Root, max_boxes: int):
+def _decide_candidate(fd: FieldData, region: C.Region, xr: _Root, yr: _Root, max_boxes: int,
+                      classify: Callable | None = None):
     """Decide whether the candidate (x, y) (x in xr, y in yr) is a critical point."""
     if xr.exact and yr.exact:
         p = (sp.Rational(xr.fine[0].numerator, xr.fine[0].denominator),
@@ -293,13 +305,15 @@ def _decide_candidate(fd: FieldData, region: C.Region, xr: _Root, yr: _Root, max
         kind = _exact_kind(fd, p)
         Jp = sp.expand(fd.J.subs(sub))
         if kind == "degenerate":
-            kind = _degenerate_kind(fd, region, p, Jp, max_boxes)
+            kind = (classify(p, Jp) if classify is not None
+                    else _degenerate_kind(fd, region, p, Jp, max_boxes))
         enc = None
         if Fraction(pf[0]) != xr.fine[0] or Fraction(pf[1]) != yr.fine[0]:
             enc = (_float_out(*xr.fine), _float_out(*yr.fine))
         return C.CriticalPoint(pf, enc, kind, "exact (resultants, exact substitution)",
                                float(Jp), exact=(sp.sstr(p[0]), sp.sstr(p[1])))
     bx, by = _float_out(*xr.fine), _float_out(*yr.fine)
+    assert fd.grad_i is not None and fd.hess_i is not None  # set by field_data
     with working_precision(128):
         gb = fd.grad_i(ball(*bx), ball(*by))
     if all(v.is_finite() for v in gb) and (not gb[0].contains(0) or not gb[1].contains(0)):
@@ -446,6 +460,8 @@ def critical_points(fld: Field, region: C.Region, method: str = "interval", *,
     key = ("crit", region, method, max_boxes, grid_n)
     if key in fd.cache:
         return fd.cache[key]
+    assert fd.grad_i is not None and fd.hess_i is not None  # set by field_data
+    assert fd.grad_np is not None and fd.hess_np is not None
     res = None
     if method == "interval":
         res = _critical_resultant(fd, region, max_boxes)

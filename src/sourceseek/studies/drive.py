@@ -11,7 +11,8 @@ writes that drive once, symbolically, and generates its python-control views:
 - a wheel-level model: a first-order motor lag per wheel under the discrete
   wheel-speed PID of the public Nexus base controller (see :class:`NexusDrive`
   for where each number comes from);
-- the washout filter s/(s+h) of the ESC law as ``control.tf`` / ``control.ss``
+- the washout filter s/(s+h) of the ESC law, derived from the model's washout state
+  equation (:mod:`sourceseek.symbolic.model`), as ``control.tf`` / ``control.ss``
   (Bode data, step response, Tustin and zero-order-hold discretizations and the
   discrete phase error at the dither frequency);
 - linearizations from symbolic Jacobians (never finite differences) as
@@ -51,7 +52,14 @@ import sympy as sp
 
 from sourceseek.codegen.generate import numpy_function
 from sourceseek.core.errors import ParameterError
-from sourceseek.core.params import NEXUS, PARAMETER_SETS, SWEEPS, NexusRobot, check_positive
+from sourceseek.core.params import (
+    NEXUS,
+    NEXUS_WHEEL_LOOP_PERIOD,
+    PARAMETER_SETS,
+    SWEEPS,
+    NexusRobot,
+    check_positive,
+)
 from sourceseek.core.readings import Reading
 from sourceseek.symbolic import model
 from sourceseek.symbolic import symbols as S
@@ -146,9 +154,9 @@ class NexusDrive:
     - geometry ``robot``: [1] Table I (``r = 0.05 m``, ``d_W = d_L = 0.3 m``); the
       base controller [2] uses the same numbers (WHEEL_RADIUS,
       DISTANCE_LEFT_TO_RIGHT_WHEEL, DISTANCE_FRONT_TO_REAR_WHEEL).
-    - ``sample_time = 0.05 s``: [2] nexus_base_controller.cpp ``LOOP_RATE 20``,
-      ``TS (1/20.0)``; the firmware publishes encoder counts at
-      ``MSG_PUB_RATE 20`` Hz.
+    - ``sample_time = 0.05 s`` (:data:`sourceseek.core.params.NEXUS_WHEEL_LOOP_PERIOD`):
+      [2] nexus_base_controller.cpp ``LOOP_RATE 20``, ``TS (1/20.0)``; the firmware
+      publishes encoder counts at ``MSG_PUB_RATE 20`` Hz.
     - ``Kp = 4, Ki = 25, Kd = 0.75``: [2] nexus_base_controller.cpp (``const
       float Kp, Ki, Kd``), one PID per wheel on the wheel speed [rad/s], output
       in PWM counts. The PID class [2] links (``PIDControl``) integrates
@@ -207,7 +215,7 @@ class NexusDrive:
     """
 
     robot: NexusRobot = NEXUS
-    sample_time: float = 0.05
+    sample_time: float = NEXUS_WHEEL_LOOP_PERIOD
     Kp: float = 4.0
     Ki: float = 25.0
     Kd: float = 0.75
@@ -277,7 +285,7 @@ class NexusDrive:
                 tau_m: self.motor_time_constant, K_m: self.K_m, Kp: self.Kp, Ki: self.Ki,
                 Kd: self.Kd, T_s: self.sample_time, u_lim: self.output_limit}
 
-    def as_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """JSON-ready description, with the source of each value."""
         return {
             "r": self.robot.r, "d_W": self.robot.d_W, "d_L": self.robot.d_L,
@@ -521,8 +529,24 @@ def _h(h: float) -> float:
     return check_positive("h (washout cut-off)", h)
 
 
+@functools.cache
+def _washout_coefficients() -> tuple[tuple[sp.Expr, ...], tuple[sp.Expr, ...]]:
+    """Numerator and denominator of the model's washout H(s), highest power of s first.
+
+    From :func:`sourceseek.symbolic.model.washout_transfer_function`, scaled so that the
+    denominator is monic.
+    """
+    num, den = sp.fraction(model.washout_transfer_function())
+    num_c, den_c = (sp.Poly(p, S.s).all_coeffs() for p in (num, den))
+    lead = den_c[0]
+    return tuple(c / lead for c in num_c), tuple(c / lead for c in den_c)
+
+
 def washout_tf(h: float) -> ct.TransferFunction:
     """The washout high-pass ``s / (s + h)`` ([1] Sec. III.B, Fig. 2).
+
+    The coefficients come from :func:`sourceseek.symbolic.model.washout_transfer_function`
+    (the Laplace transform of the washout state equation the ESC closed loop integrates).
 
     Parameters
     ----------
@@ -534,7 +558,9 @@ def washout_tf(h: float) -> ct.TransferFunction:
     control.TransferFunction
         Input ``J``, output ``Delta``.
     """
-    return ct.tf([1.0, 0.0], [1.0, _h(h)], inputs="J", outputs="Delta", name="washout")
+    sub = {S.h: _h(h)}
+    num, den = ([float(c.subs(sub)) for c in cs] for cs in _washout_coefficients())
+    return ct.tf(num, den, inputs="J", outputs="Delta", name="washout")
 
 
 def washout_ss(h: float) -> ct.StateSpace:
@@ -605,7 +631,7 @@ def washout_bode(h: float, omega: Sequence[float] | np.ndarray | None = None,
             "phase_deg": ph}
 
 
-def washout_step(h: float, T: Sequence[float]) -> ct.TimeResponseData:
+def washout_step(h: float, T: Sequence[float] | np.ndarray) -> ct.TimeResponseData:
     """Step response of the washout filter (``exp(-h t)`` in theory).
 
     Parameters
@@ -676,7 +702,7 @@ def discrete_phase_error(h: float, omega0: float, Ts: float, method: str = "tust
     return float(np.degrees((err + np.pi) % (2 * np.pi) - np.pi))
 
 
-def washout_table(Ts: float = 0.05) -> list[dict[str, object]]:
+def washout_table(Ts: float = NEXUS_WHEEL_LOOP_PERIOD) -> list[dict[str, object]]:
     """Gain and phase of the washout at omega0 for every ESC setting of the paper.
 
     One row per ESC parameter set and per value of each omega0 sweep of
@@ -685,7 +711,8 @@ def washout_table(Ts: float = 0.05) -> list[dict[str, object]]:
     Parameters
     ----------
     Ts : float
-        Sample time [s] for the discrete phase errors.
+        Sample time [s] for the discrete phase errors (default the Nexus wheel loop's,
+        :data:`sourceseek.core.params.NEXUS_WHEEL_LOOP_PERIOD`).
 
     Returns
     -------
@@ -1063,7 +1090,7 @@ class GradientLinearization:
     theta_star: float
     field: str
 
-    def as_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """JSON-ready summary."""
         ev = sorted(self.eigenvalues, key=lambda z: (abs(z), z.real))
         return {

@@ -27,8 +27,9 @@ References
 
 from __future__ import annotations
 
+import copy
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -37,17 +38,21 @@ import control as ct
 import numpy as np
 import sympy as sp
 
-from sourceseek.api import Setup
 from sourceseek.codegen.generate import loop_key, numpy_function, to_casadi
 from sourceseek.core.errors import IntegrationError, ParameterError
+from sourceseek.core.params import TS_FRACTION
+from sourceseek.core.readings import Reading
+from sourceseek.numeric.integrators import rk4_step
 from sourceseek.numeric.metrics import settling_time
 from sourceseek.studies import drive as D
+from sourceseek.studies.setup import Setup
 from sourceseek.symbolic import model
 from sourceseek.symbolic import symbols as S
 from sourceseek.symbolic.model import THETA0, Z10, Z20
 
 __all__ = [
     "DriveLoop",
+    "DriveStudyResult",
     "DriveTrajectory",
     "compile_drive_loop",
     "convergence",
@@ -58,10 +63,6 @@ __all__ = [
     "simulate_esc_interconnect",
     "simulate_through_drive",
 ]
-
-#: Symbol for the measured potential entering the ESC block.
-J_MEASURED = sp.Symbol("J_measured", real=True)
-
 
 # --------------------------------------------------------------------------
 # The ESC loop as a python-control interconnection
@@ -88,7 +89,7 @@ def esc_interconnect(setup: Setup) -> ct.InterconnectedSystem:
     Parameters
     ----------
     setup : Setup
-        An ESC setup from :func:`sourceseek.api.resolve_setup`.
+        An ESC setup from :func:`sourceseek.studies.setup.resolve_setup`.
 
     Returns
     -------
@@ -117,8 +118,8 @@ def esc_interconnect(setup: Setup) -> ct.InterconnectedSystem:
                      name="unicycle")
     washout = D.washout_ss(env[S.h])
     # controller: [1] eq:hat_J_z1, eq:hat_J_z2, eq:widehat_J, eq:ESC_control_laws
-    law = model.esc_law(J_MEASURED, setup.reading)
-    outs = [law[k].subs(J_MEASURED, S.Delta + S.eta) for k in ("u", "omega")]
+    law = model.esc_law(S.J_measured, setup.reading)
+    outs = [law[k].subs(S.J_measured, S.Delta + S.eta) for k in ("u", "omega")]
     outs = [sp.expand(e) for e in outs]
     if any(S.eta in e.free_symbols for e in outs):
         raise AssertionError("the ESC law depends on J other than through Delta = J - eta")
@@ -345,13 +346,13 @@ def _compile_drive_loop(setup: Setup, substeps: int) -> DriveLoop:
     hstep = consts[D.T_s] / substeps
     z = x[:len(cont)]
     dk = ca.vertcat(*applied_k)
-    for _ in range(substeps):
-        # classical RK4 (the right-hand side is autonomous between samples)
-        k1 = fcont(z, dk, p, q)
-        k2 = fcont(z + hstep / 2 * k1, dk, p, q)
-        k3 = fcont(z + hstep / 2 * k2, dk, p, q)
-        k4 = fcont(z + hstep * k3, dk, p, q)
-        z = z + hstep / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    def held(_t, y):
+        # the commands held: the right-hand side is autonomous between samples
+        return fcont(y, dk, p, q)
+
+    for j in range(substeps):
+        z = rk4_step(held, t + j * hstep, z, hstep)
     x_next = ca.vertcat(z, *xc_k[8:12], *i_k, *ys_k, dk)
     sig = ca.vertcat(u_k, om_k, *refs_k, *ys_k, *outs_k, *applied_k)
     step = ca.Function("drive_step", [x, t, p, q], [x_next, sig], ["x", "t", "p", "q"],
@@ -482,7 +483,8 @@ def simulate_through_drive(setup: Setup, ic: Sequence[float], T: float, *,
 
 
 def convergence(t: np.ndarray, z1: np.ndarray, z2: np.ndarray, omega0: float,
-                source: Sequence[float] = (0.0, 0.0), *, fraction: float = 0.2) -> dict:
+                source: Sequence[float] = (0.0, 0.0), *,
+                fraction: float = TS_FRACTION) -> dict:
     """Whether a run converged in the sense of Proposition 2, and its T_s.
 
     ``converges`` is true when T_s (first entry into the ball of radius
@@ -499,7 +501,8 @@ def convergence(t: np.ndarray, z1: np.ndarray, z2: np.ndarray, omega0: float,
     source : sequence of float
         Source location [m].
     fraction : float
-        Radius of the ball as a fraction of the initial distance.
+        Radius of the ball as a fraction of the initial distance (default
+        :data:`sourceseek.core.params.TS_FRACTION`, 20% in [1] Sec. V.A).
 
     Returns
     -------
@@ -602,16 +605,117 @@ def _key(x: float) -> str:
     return f"{x:g}"
 
 
+def _by_key(per_omega0: Mapping[float, Any]) -> dict[str, Any]:
+    """`per_omega0` keyed by formatted frequencies ("0.2"), its values copied."""
+    return {_key(x): copy.deepcopy(v) for x, v in per_omega0.items()}
+
+
+@dataclass(frozen=True)
+class DriveStudyResult:
+    """What :func:`drive_study` computes (``sourceseek drive --json`` prints :meth:`to_dict`).
+
+    The per-frequency attributes are keyed by the dither frequency omega0 [rad/s] (a float,
+    as in `omega0`); :meth:`to_dict` keys them by its formatted value (``"0.2"``, ``"2"``).
+
+    Attributes
+    ----------
+    params : str
+        Name of the ESC parameter set.
+    field : str
+        Name of the field.
+    ic : tuple of float
+        ``(z1_0 [m], z2_0 [m], theta_0 [deg])``.
+    reading : Reading
+        Reading of the model.
+    T : float
+        Horizon of every run [s].
+    source : tuple of float
+        Source location (the field's maximizer) [m].
+    drive : NexusDrive
+        Drive parameters.
+    omega0 : tuple of float
+        Dither frequencies [rad/s], in the order asked for.
+    washout : dict of float to dict
+        Per omega0: ``omega0``, the washout's ``h`` [rad/s], its ``gain`` and ``phase_deg``
+        at omega0.
+    wheel_loop_bandwidth : float
+        Bandwidth of the wheel loop [rad/s].
+    wheel_loop_at_omega0 : dict of float to dict
+        Per omega0: the wheel loop's ``gain`` and ``phase_deg`` at omega0.
+    controllability_rank : dict
+        Ranks of the linearized ``mecanum`` platform and ``unicycle`` at the operating point,
+        and per point (``operating_point``, ``at_rest``) ``theta0_deg``, ``v0``,
+        ``mecanum``, ``unicycle`` and ``mecanum_with_motors``.
+    linearization_at_source : dict
+        The gradient law linearized at the source
+        (:func:`sourceseek.studies.drive.gradient_law_at_source`), with ``k1``, ``k2``,
+        ``symbolic_charpoly`` and ``symbolic_structure_holds``.
+    wheel_speed_peak : dict of float to float or None
+        Per omega0: the largest wheel speed the ideal loop commands [rad/s] (None where
+        the ideal loop failed).
+    wheel_demand : dict of float to dict or None
+        Per omega0: peaks of the commanded wheel speeds and accelerations, of u and omega,
+        and whether they pass the wheel speed limit (None where the ideal loop failed).
+    converges_through_drive : dict of float to bool
+        Per omega0: whether the ESC loop through the drive converges.
+    runs : dict of float to dict
+        Per omega0: ``omega0``, ``ideal`` (:func:`convergence` of the ideal loop, or its
+        ``failure`` and ``time``) and ``through_drive`` (:func:`convergence` through the
+        drive, with ``saturated_fraction``, ``peak_realized_wheel_speed`` and
+        ``mean_abs_yaw_rate_late``).
+    limits : dict of str to float
+        ``wheel_speed_limit``, ``wheel_speed_no_load`` [rad/s], ``yaw_rate_limit`` [rad/s],
+        ``forward_speed_limit`` [m/s] and ``motor_acceleration_limit`` [rad/s^2].
+    """
+
+    params: str
+    field: str
+    ic: tuple[float, ...]
+    reading: Reading
+    T: float
+    source: tuple[float, ...]
+    drive: D.NexusDrive
+    omega0: tuple[float, ...]
+    washout: dict[float, dict[str, float]]
+    wheel_loop_bandwidth: float
+    wheel_loop_at_omega0: dict[float, dict[str, float]]
+    controllability_rank: dict[str, Any]
+    linearization_at_source: dict[str, Any]
+    wheel_speed_peak: dict[float, float | None]
+    wheel_demand: dict[float, dict[str, Any] | None]
+    converges_through_drive: dict[float, bool]
+    runs: dict[float, dict[str, Any]]
+    limits: dict[str, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary, the per-frequency entries keyed by formatted omega0."""
+        return {
+            "params": self.params, "field": self.field, "ic": list(self.ic),
+            "reading": self.reading.to_dict(), "T": self.T, "source": list(self.source),
+            "drive": self.drive.to_dict(), "omega0": list(self.omega0),
+            "washout": _by_key(self.washout),
+            "wheel_loop": {"bandwidth_rad_s": self.wheel_loop_bandwidth,
+                           "at_omega0": _by_key(self.wheel_loop_at_omega0)},
+            "controllability_rank": copy.deepcopy(self.controllability_rank),
+            "linearization_at_source": copy.deepcopy(self.linearization_at_source),
+            "wheel_speed_peak": _by_key(self.wheel_speed_peak),
+            "wheel_demand": _by_key(self.wheel_demand),
+            "converges_through_drive": _by_key(self.converges_through_drive),
+            "runs": _by_key(self.runs),
+            "limits": dict(self.limits),
+        }
+
+
 def drive_study(omega0s: Sequence[float], *, params: str = "esc_experiment",
                 field: str = "quadratic", ic: Sequence[float] = (-2.0, 1.5, 90.0),
                 reading=None, set_values=None, T: float | None = None,
                 drive: D.NexusDrive | None = None,
                 operating_point: tuple[float, float] = (0.0, 0.2),
-                substeps: int = 10, samples_per_second: float = 20.0) -> dict:
+                substeps: int = 10, samples_per_second: float = 20.0) -> DriveStudyResult:
     """Everything ``sourceseek drive`` reports, computed.
 
     Per dither frequency omega0: the washout's gain and phase at omega0; the
-    ideal ESC loop (:func:`sourceseek.api.simulate`) and the wheel speeds and
+    ideal ESC loop (:func:`sourceseek.studies.setup.simulate`) and the wheel speeds and
     accelerations it commands (:func:`dither_demand`); the wheel loop's gain
     and phase at omega0; the ESC loop through the drive
     (:func:`simulate_through_drive`) and whether each converges
@@ -645,13 +749,12 @@ def drive_study(omega0s: Sequence[float], *, params: str = "esc_experiment",
 
     Returns
     -------
-    dict
-        JSON-ready; keys ``washout``, ``controllability_rank``,
-        ``linearization_at_source``, ``wheel_speed_peak``,
-        ``converges_through_drive`` and the details behind them.
+    DriveStudyResult
+        The washout, the controllability ranks, the linearization at the source, the wheel
+        speed peaks, convergence through the drive and the details behind them; its
+        :meth:`~DriveStudyResult.to_dict` is JSON-ready.
     """
-    from sourceseek import api
-    from sourceseek.core.readings import Reading
+    from sourceseek.studies import setup as study_setup
 
     dv = drive or D.NexusDrive()
     om_list = [float(x) for x in omega0s]
@@ -668,7 +771,7 @@ def drive_study(omega0s: Sequence[float], *, params: str = "esc_experiment",
     elif not isinstance(reading, Reading):
         reading = Reading(**dict(reading))
     sv = dict(set_values or {})
-    base = api.resolve_setup("esc", field, params=params, set_values=sv, reading=reading)
+    base = study_setup.resolve_setup("esc", field, params=params, set_values=sv, reading=reading)
     horizon = float(base.params.T if T is None else T)
     h = base.params["h"]
     source = base.field.maximizer
@@ -677,16 +780,11 @@ def drive_study(omega0s: Sequence[float], *, params: str = "esc_experiment",
     theta0, v0 = operating_point
     g_w, ph_w = D.washout_response(h, om_list)
     gl, phl = D.wheel_loop_response(om_list, dv)
-    out: dict = {
-        "params": base.params.name, "field": base.field.name, "ic": list(map(float, ic)),
-        "reading": base.reading.as_dict(), "T": horizon, "source": list(source),
-        "drive": dv.as_dict(), "omega0": om_list,
-        "washout": {_key(x): {"omega0": x, "h": h, "gain": float(g), "phase_deg": float(p)}
-                    for x, g, p in zip(om_list, g_w, ph_w, strict=True)},
-        "wheel_loop": {"bandwidth_rad_s": D.wheel_loop_bandwidth(dv),
-                       "at_omega0": {_key(x): {"gain": float(g), "phase_deg": float(p)}
-                                     for x, g, p in zip(om_list, gl, phl, strict=True)}},
-    }
+    washout = {x: {"omega0": x, "h": h, "gain": float(g), "phase_deg": float(p)}
+               for x, g, p in zip(om_list, g_w, ph_w, strict=True)}
+    bandwidth = D.wheel_loop_bandwidth(dv)
+    at_omega0 = {x: {"gain": float(g), "phase_deg": float(p)}
+                 for x, g, p in zip(om_list, gl, phl, strict=True)}
     ranks = {}
     for label, (th, vv) in (("operating_point", (theta0, v0)), ("at_rest", (theta0, 0.0))):
         ranks[label] = {
@@ -696,25 +794,24 @@ def drive_study(omega0s: Sequence[float], *, params: str = "esc_experiment",
             "mecanum_with_motors": D.controllability_rank(
                 D.platform_with_motors(th, vv, drive=dv)),
         }
-    out["controllability_rank"] = {"mecanum": ranks["operating_point"]["mecanum"],
-                                   "unicycle": ranks["operating_point"]["unicycle"], **ranks}
+    controllability = {"mecanum": ranks["operating_point"]["mecanum"],
+                       "unicycle": ranks["operating_point"]["unicycle"], **ranks}
     lin = D.gradient_law_at_source("quadratic", k1=base.params["k1"], k2=base.params["k2"],
                                    theta_star=theta0)
     sym = D.gradient_law_at_source_symbolic()
-    out["linearization_at_source"] = {**lin.as_dict(), "k1": base.params["k1"],
-                                      "k2": base.params["k2"],
-                                      "symbolic_charpoly": str(sym["charpoly"]),
-                                      "symbolic_structure_holds": sym["residual"] == 0}
-    peaks: dict[str, float | None] = {}
-    demand: dict[str, dict | None] = {}
-    conv: dict[str, bool] = {}
-    runs: dict[str, dict] = {}
+    linearization = {**lin.to_dict(), "k1": base.params["k1"], "k2": base.params["k2"],
+                     "symbolic_charpoly": str(sym["charpoly"]),
+                     "symbolic_structure_holds": sym["residual"] == 0}
+    peaks: dict[float, float | None] = {}
+    demand: dict[float, dict | None] = {}
+    conv: dict[float, bool] = {}
+    runs: dict[float, dict] = {}
     for x in om_list:
         st = replace(base, params=base.params.with_values(omega0=x))
         n = max(2, int(round(horizon * samples_per_second)) + 1)
         entry: dict = {"omega0": x}
         try:
-            tr = api.simulate("esc", st.field, ic, params=st.params, reading=st.reading,
+            tr = study_setup.simulate("esc", st.field, ic, params=st.params, reading=st.reading,
                               T=horizon, samples=n)
         except IntegrationError as exc:
             entry["ideal"] = {"converges": False, "failure": str(exc), "time": exc.time}
@@ -725,7 +822,7 @@ def drive_study(omega0s: Sequence[float], *, params: str = "esc_experiment",
         if dem is not None:
             ws, acc = np.abs(dem["wheel_speed"]), np.abs(dem["wheel_acceleration"])
             late = tr.t >= tr.t[-1] / 2
-            demand[_key(x)] = {
+            demand[x] = {
                 "peak_wheel_speed": float(ws.max()),
                 "steady_peak_wheel_speed": float(ws[late].max()),
                 "peak_wheel_acceleration": float(acc.max()),
@@ -736,10 +833,10 @@ def drive_study(omega0s: Sequence[float], *, params: str = "esc_experiment",
                 "fraction_above_limit": float(np.mean((ws > dv.wheel_speed_limit).any(axis=1))),
                 "steady_above_limit": bool(ws[late].max() > dv.wheel_speed_limit),
             }
-            peaks[_key(x)] = float(ws.max())
+            peaks[x] = float(ws.max())
         else:
-            demand[_key(x)] = None
-            peaks[_key(x)] = None
+            demand[x] = None
+            peaks[x] = None
         dtr = simulate_through_drive(st, ic, horizon, drive=dv, substeps=substeps)
         c = convergence(dtr.t, dtr.state("z1"), dtr.state("z2"), x, source)
         c["saturated_fraction"] = dtr.saturated_fraction()
@@ -747,15 +844,17 @@ def drive_study(omega0s: Sequence[float], *, params: str = "esc_experiment",
         c["mean_abs_yaw_rate_late"] = float(np.abs(
             np.diff(dtr.state("theta"))[dtr.t[1:] >= dtr.t[-1] / 2]).mean() / dv.sample_time)
         entry["through_drive"] = c
-        conv[_key(x)] = c["converges"]
-        runs[_key(x)] = entry
-    out["wheel_speed_peak"] = peaks
-    out["wheel_demand"] = demand
-    out["converges_through_drive"] = conv
-    out["runs"] = runs
-    out["limits"] = {"wheel_speed_limit": dv.wheel_speed_limit,
-                     "wheel_speed_no_load": dv.wheel_speed_no_load,
-                     "yaw_rate_limit": dv.yaw_rate_limit,
-                     "forward_speed_limit": dv.forward_speed_limit,
-                     "motor_acceleration_limit": dv.wheel_speed_limit / dv.motor_time_constant}
-    return out
+        conv[x] = c["converges"]
+        runs[x] = entry
+    limits = {"wheel_speed_limit": dv.wheel_speed_limit,
+              "wheel_speed_no_load": dv.wheel_speed_no_load,
+              "yaw_rate_limit": dv.yaw_rate_limit,
+              "forward_speed_limit": dv.forward_speed_limit,
+              "motor_acceleration_limit": dv.wheel_speed_limit / dv.motor_time_constant}
+    return DriveStudyResult(
+        params=base.params.name, field=base.field.name, ic=tuple(map(float, ic)),
+        reading=base.reading, T=horizon, source=tuple(source), drive=dv, omega0=tuple(om_list),
+        washout=washout, wheel_loop_bandwidth=bandwidth, wheel_loop_at_omega0=at_omega0,
+        controllability_rank=controllability, linearization_at_source=linearization,
+        wheel_speed_peak=peaks, wheel_demand=demand, converges_through_drive=conv, runs=runs,
+        limits=limits)

@@ -64,6 +64,7 @@ __all__ = [
     "FanAnalysis",
     "Interval",
     "Release",
+    "SimulatedRelease",
     "airflow_field",
     "analyze_fan",
     "fan_functions",
@@ -168,7 +169,7 @@ class CriticalCircle:
     in_active_area: bool
     R_exact: str = ""
 
-    def as_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """JSON-ready: ``d``, ``kind``, ``R``, ``v``, ``v_dd``, ``in_active_area``."""
         return {"d": self.d, "kind": self.kind, "R": self.R, "v": self.v, "v_dd": self.v_dd,
                 "in_active_area": self.in_active_area}
@@ -194,7 +195,7 @@ class Interval:
     trend: str
     upwind_is_gradient: bool
 
-    def as_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """JSON-ready."""
         return {"d_lo": self.d_lo, "d_hi": self.d_hi, "trend": self.trend,
                 "upwind_is_gradient": self.upwind_is_gradient}
@@ -222,7 +223,7 @@ class Release:
     d_final: float | None
     outcome: str
 
-    def as_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """JSON-ready."""
         return {"d0": self.d0, "direction": self.direction, "d_final": self.d_final,
                 "outcome": self.outcome}
@@ -277,14 +278,14 @@ class FanAnalysis:
         ridges = [c for c in self.active_critical if c.kind == "maximum"]
         return ridges[-1] if ridges else None
 
-    def as_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """JSON-ready summary (critical circles as ``{d, kind, ...}``)."""
         return {
             "r_f": self.fit.r_f,
             "d_min": self.fit.d_min,
             "R_max": self.R_max,
-            "critical": [c.as_dict() for c in self.critical],
-            "intervals": [i.as_dict() for i in self.intervals],
+            "critical": [c.to_dict() for c in self.critical],
+            "intervals": [i.to_dict() for i in self.intervals],
             "d_zero": self.d_zero,
             "v_at_d_min": self.v_at_d_min,
             "v_far": self.v_far,
@@ -433,6 +434,44 @@ def release_outcomes(d0s: Sequence[float], fit: FanFit = FAN_FIT) -> list[Releas
     return out
 
 
+@dataclass(frozen=True)
+class SimulatedRelease:
+    """One run of :func:`simulate_releases`: the closed loop released at d0 with a heading.
+
+    Attributes
+    ----------
+    d0 : float
+        Release distance [m].
+    theta0_deg : float
+        Initial heading [degrees].
+    d_final : float or None
+        Final distance to the fan [m]; None when the integration stopped (`failed`).
+    d_min_reached : float
+        Smallest distance to the fan reached [m] (where the integration stopped, if it
+        did).
+    left_active_area : bool
+        Whether the robot came closer to the fan than ``d_min``.
+    failed : bool
+        Whether the integration stopped at the singularity.
+    t_end : float or None
+        Time the run ended [s].
+    """
+
+    d0: float
+    theta0_deg: float
+    d_final: float | None
+    d_min_reached: float
+    left_active_area: bool
+    failed: bool
+    t_end: float | None
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready."""
+        return {"d0": self.d0, "theta0_deg": self.theta0_deg, "d_final": self.d_final,
+                "d_min_reached": self.d_min_reached, "left_active_area": self.left_active_area,
+                "failed": self.failed, "t_end": self.t_end}
+
+
 def simulate_releases(
     d0s: Sequence[float],
     headings_deg: Sequence[float] = (0.0, 60.0, 150.0),
@@ -440,7 +479,7 @@ def simulate_releases(
     T: float = 100.0,
     params: str = "grad_experiment",
     fit: FanFit = FAN_FIT,
-) -> list[dict[str, object]]:
+) -> list[SimulatedRelease]:
     """Run the true-gradient closed loop (eq:closed_loop) on the fan field from each d0.
 
     The robot is released on the positive z1 axis at distance d0 with each
@@ -461,16 +500,14 @@ def simulate_releases(
 
     Returns
     -------
-    list of dict
-        Per run: ``d0``, ``theta0_deg``, ``d_final`` (None if it left the
-        active area), ``d_min_reached``, ``left_active_area``, ``failed``
-        (integration stopped at the singularity), ``t_end``.
+    list of SimulatedRelease
+        One per run, by d0 and then heading.
     """
-    from sourceseek.api import resolve_setup
     from sourceseek.numeric.simulate import integrate
+    from sourceseek.studies.setup import resolve_setup
 
     setup = resolve_setup("gradient", fan_field(fit), params=params)
-    out = []
+    out: list[SimulatedRelease] = []
     for d0 in d0s:
         for th in headings_deg:
             ic = (fit.center[0] + d0, fit.center[1], th)
@@ -480,15 +517,16 @@ def simulate_releases(
                                max_steps=20_000)
                 dist = tr.distance_to(fit.center)
                 left = bool(dist.min() < fit.d_min)
-                out.append({"d0": d0, "theta0_deg": th, "d_final": float(dist[-1]),
-                            "d_min_reached": float(dist.min()), "left_active_area": left,
-                            "failed": False, "t_end": float(tr.t[-1])})
+                out.append(SimulatedRelease(
+                    d0=d0, theta0_deg=th, d_final=float(dist[-1]),
+                    d_min_reached=float(dist.min()), left_active_area=left, failed=False,
+                    t_end=float(tr.t[-1])))
             except IntegrationError as exc:
                 st = exc.state or [math.nan, math.nan]
-                dist = math.hypot(st[0] - fit.center[0], st[1] - fit.center[1])
-                out.append({"d0": d0, "theta0_deg": th, "d_final": None,
-                            "d_min_reached": dist, "left_active_area": bool(dist < fit.d_min),
-                            "failed": True, "t_end": exc.time})
+                d_end = math.hypot(st[0] - fit.center[0], st[1] - fit.center[1])
+                out.append(SimulatedRelease(
+                    d0=d0, theta0_deg=th, d_final=None, d_min_reached=d_end,
+                    left_active_area=bool(d_end < fit.d_min), failed=True, t_end=exc.time))
     return out
 
 

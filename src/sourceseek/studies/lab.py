@@ -60,8 +60,16 @@ import sympy as sp
 
 from sourceseek.codegen.generate import numpy_function
 from sourceseek.core.errors import ParameterError
-from sourceseek.core.params import FAN_FIT, SWEEPS, FanFit, check_positive, get_parameter_set
+from sourceseek.core.params import (
+    FAN_FIT,
+    SWEEPS,
+    TS_FRACTION,
+    FanFit,
+    check_positive,
+    get_parameter_set,
+)
 from sourceseek.core.readings import Reading
+from sourceseek.numeric.integrators import rk4_step
 from sourceseek.numeric.metrics import final_distance, settling_time
 from sourceseek.numeric.sensors import (
     GradientEstimator,
@@ -87,6 +95,7 @@ __all__ = [
     "LabBatch",
     "LabResult",
     "Region",
+    "SensorFindings",
     "controllers",
     "figure_boxplots",
     "figure_trajectories",
@@ -102,7 +111,6 @@ ESC_SENSORS = (0, 1)
 EXPERIMENT_OMEGA0 = SWEEPS["esc_experiment_omega0"].values
 
 G1R, G2R = sp.symbols("g_1r g_2r", real=True)  # estimate in the robot frame
-J_MEAS = sp.Symbol("J_measured", real=True)  # measured potential fed to ESC
 
 
 @lru_cache(maxsize=8)
@@ -137,17 +145,17 @@ def controllers(fit: FanFit = FAN_FIT, reading: Reading | None = None) -> dict[s
     g_world = G1R * vt + G2R * vt_perp
     # [1] eq:control_laws on the sensor estimate, rotated to the world frame with theta
     u_g, om_g = projected_gradient_law(g_world, perp(g_world, rd_g.grad_perp), vt)
-    law = esc_law(J_MEAS, rd_e)
-    eta_dot, _ = washout(J_MEAS)
+    law = esc_law(S.J_measured, rd_e)
+    eta_dot, _ = washout(S.J_measured)
     # [1] eq:unicycle_model, and the washout state eta' = h (J - eta)
     f = [*unicycle(S.u, S.omega, S.theta), eta_dot]
-    esc_args = [J_MEAS, S.eta, S.theta, S.t, S.k1, S.k2, S.a, S.h, S.C_z1, S.C_z2, S.omega0]
+    esc_args = [S.J_measured, S.eta, S.theta, S.t, S.k1, S.k2, S.a, S.h, S.C_z1, S.C_z2, S.omega0]
     return {
         "airflow_robot": numpy_function(w_r, [S.z1, S.z2, S.theta]),
         "gradient": numpy_function([u_g, om_g], [G1R, G2R, S.theta, S.k1, S.k2]),
         "estimate_world": numpy_function([g_world[0], g_world[1]], [G1R, G2R, S.theta]),
         "esc": numpy_function([law["u"], law["omega"]], esc_args),
-        "plant": numpy_function(f, [S.u, S.omega, S.theta, J_MEAS, S.eta, S.h]),
+        "plant": numpy_function(f, [S.u, S.omega, S.theta, S.J_measured, S.eta, S.h]),
     }
 
 
@@ -262,15 +270,9 @@ class LabBatch:
         return np.hypot(self.z1 - point[0], self.z2 - point[1])
 
 
-def _rk4(plant, x: np.ndarray, u, om, J, h, dt: float) -> np.ndarray:
-    """One classical RK4 step of the generated plant with held inputs; x is (4, n)."""
-    def f(y):
-        return np.asarray(plant(u, om, y[2], J, y[3], h), dtype=float)
-    k1 = f(x)
-    k2 = f(x + 0.5 * dt * k1)
-    k3 = f(x + 0.5 * dt * k2)
-    k4 = f(x + dt * k3)
-    return x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+def _held(plant, u, om, J, h) -> Callable[[float, np.ndarray], np.ndarray]:
+    """The generated plant with (u, omega), the measured J and h held: ``f(t, x)``, x (4, n)."""
+    return lambda _t, y: np.asarray(plant(u, om, y[2], J, y[3], h), dtype=float)
 
 
 def simulate_lab(
@@ -389,7 +391,7 @@ def simulate_lab(
             np.divide(num, den, out=grad_cos[k], where=den > 0)
         else:
             # [1] Sec. VI.B: two sensors remain; J is measured by their total strength
-            J_m = np.hypot(S_read[:, ESC_SENSORS[0]], S_read[:, ESC_SENSORS[1]])
+            J_m = total_strength(S_read[:, list(ESC_SENSORS)])  # [1] eq:Sr
             if k == 0 and rd.washout_init == "steady":
                 # reading washout_init=steady: eta(0) = J(z(0)), here the first measurement
                 x[3] = J_m
@@ -401,7 +403,7 @@ def simulate_lab(
             om = np.clip(om, -omega_max, omega_max)
         u = np.where(active, u, 0.0)
         om = np.where(active, om, 0.0)
-        xn = _rk4(fns["plant"], x, u, om, J_m, pv.get("h", 0.0), dt)
+        xn = rk4_step(_held(fns["plant"], u, om, J_m, pv.get("h", 0.0)), t[k], x, dt)
         x = np.where(active, xn, x)
         speed = np.abs(u)
         speed_max = np.maximum(speed_max, speed)
@@ -413,7 +415,7 @@ def simulate_lab(
         diag["grad_cos"] = grad_cos
     params_out = {k: float(v) for k, v in pv.items()}
     return LabBatch(t, Z1, Z2, TH, tuple(status), t_stop, law, params_out, w0, cfg,
-                    rd.as_dict(), diag)
+                    rd.to_dict(), diag)
 
 
 @dataclass(frozen=True)
@@ -457,7 +459,7 @@ class LabResult:
     batches: dict = field(default_factory=dict, repr=False)
     limits: dict = field(default_factory=dict)
 
-    def as_dict(self, fit: FanFit = FAN_FIT) -> dict[str, object]:
+    def to_dict(self, fit: FanFit = FAN_FIT) -> dict[str, object]:
         """JSON-ready: ``field_critical_radii``, ``runs``, ``seed`` and the setting."""
         an = analyze_fan(fit)
         return {
@@ -470,10 +472,10 @@ class LabResult:
                        "description": self.region.describe()},
             "T": self.T,
             "sample_period": self.sensors.sample_period,
-            "settling_fraction": 0.2,
+            "settling_fraction": TS_FRACTION,
             "params": self.params,
             "reading": self.reading,
-            "sensors": self.sensors.as_dict(),
+            "sensors": self.sensors.to_dict(),
             "esc_sensors": [i + 1 for i in ESC_SENSORS] if self.law == "esc" else None,
             "limits": dict(self.limits),
         }
@@ -592,8 +594,56 @@ def _sign_changes(f: np.ndarray, x: np.ndarray) -> list[float]:
     return [float(x[i] - f[i] * (x[i + 1] - x[i]) / (f[i + 1] - f[i])) for i in k]
 
 
+@dataclass(frozen=True)
+class SensorFindings:
+    """What :func:`sensor_findings` finds about the sensor chain against the fan field.
+
+    Attributes
+    ----------
+    calibration : dict
+        ``rho_max``, ``sensitivity_at_ms`` [m/s], ``calibration_span_ms`` [m/s],
+        ``sensitivity_1ms_kohm`` (sensitivity at 1 m/s [kOhm/(m/s)]),
+        ``sensitivity_linear_kohm`` (of the linear fit), ``max_branch_gap_ms`` and
+        ``play_max_gap_ms`` (largest gap between the branches [m/s]).
+    extremum : dict
+        ``critical_v`` and ``critical_S`` (critical radii of v and of the steady reading
+        S(v(d)) [m]), ``same_count``, ``max_shift_m`` (their largest shift) and
+        ``grid_step_m``.
+    concavity : dict
+        ``J_concave`` and ``S_concave`` (radial intervals [m] where J = v and J = S(v) are
+        concave, i.e. both Hessian eigenvalues ``f''`` and ``f'/d`` negative), ``differ_m``,
+        ``J_concave_everywhere``, ``S_concave_everywhere`` and ``range_m``.
+    heading : dict
+        Per place (``ridge``, ``at_2_5m``): ``d`` [m], ``v`` [m/s], ``S_r_min``, ``S_r_max``,
+        ``spread`` (of S_r over the relative wind angle) and ``max_direction_error_deg``
+        (of the normalized direction).
+    hysteresis_pass : dict
+        Per radial pass through the ridge (``outward``, ``inward``): ``peak_at_m`` (where
+        S_r peaks), ``ridge_m`` and ``path_step_m`` (empty when the field has no ridge).
+    dirty_derivative : dict
+        ``speed_ms``, ``delta_j_per_lsb`` (Delta J resolution of one ADC code at that
+        speed), ``k2``, ``grad_at_d``, ``grad_at_2_5m``, ``grad_at_ridge_plus_0_5m``
+        (|grad J|), ``heading_gain_bound`` and ``heading_unstable_below_m`` (the sampled
+        heading loop's stability radius [m], None if stable everywhere).
+    """
+
+    calibration: dict[str, object]
+    extremum: dict[str, object]
+    concavity: dict[str, object]
+    heading: dict[str, dict[str, float]]
+    hysteresis_pass: dict[str, dict[str, float]]
+    dirty_derivative: dict[str, object]
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready dictionary, one key per attribute."""
+        return {"calibration": self.calibration, "extremum": self.extremum,
+                "concavity": self.concavity, "heading": self.heading,
+                "hysteresis_pass": self.hysteresis_pass,
+                "dirty_derivative": self.dirty_derivative}
+
+
 def sensor_findings(sensors: SensorConfig | None = None, *, fit: FanFit = FAN_FIT,
-                    n_grid: int = 20001) -> dict[str, object]:
+                    n_grid: int = 20001) -> SensorFindings:
     """Test the paper's claims about the sensor chain against the fan field, numerically.
 
     [1] Sec. IV and VI.A: the monotone sensor response and its linear fit "do
@@ -612,7 +662,7 @@ def sensor_findings(sensors: SensorConfig | None = None, *, fit: FanFit = FAN_FI
 
     Returns
     -------
-    dict
+    SensorFindings
         ``calibration`` (rho_max, sensitivity at 1 m/s [kOhm/(m/s)], of the linear
         fit, largest branch gap [m/s]); ``extremum`` (critical radii of v and of
         the steady reading S(v(d)), their largest shift [m]); ``concavity``
@@ -670,7 +720,7 @@ def sensor_findings(sensors: SensorConfig | None = None, *, fit: FanFit = FAN_FI
     for name, dist in (("ridge", ridge.d if ridge else fit.d_min), ("at_2_5m", 2.5)):
         vv = float(ffn["v"](dist))
         s1, s2 = cfg.static_reading(vv * np.cos(ang)), cfg.static_reading(vv * np.sin(ang))
-        sr = np.hypot(s1, s2)
+        sr = total_strength(np.stack([s1, s2], axis=-1))  # [1] eq:Sr
         err = np.degrees(np.abs(np.arctan2(s2, s1) - ang)).max()
         heading[name] = {"d": float(dist), "v": vv, "S_r_min": float(sr.min()),
                          "S_r_max": float(sr.max()), "spread": float(sr.max() / sr.min() - 1),
@@ -703,17 +753,8 @@ def sensor_findings(sensors: SensorConfig | None = None, *, fit: FanFit = FAN_FI
              float(abs(ffn["v_d"](ridge.d + 0.5))) if ridge else None,
              "heading_gain_bound": bound,
              "heading_unstable_below_m": float(unstable.max()) if unstable.size else None}
-    return {"calibration": calib, "extremum": extremum, "concavity": concavity,
-            "heading": heading, "hysteresis_pass": passes, "dirty_derivative": dirty}
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return SensorFindings(calibration=calib, extremum=extremum, concavity=concavity,
+                          heading=heading, hysteresis_pass=passes, dirty_derivative=dirty)
 
 
 def figure_boxplots(result: LabResult):
@@ -731,9 +772,11 @@ def figure_boxplots(result: LabResult):
     -------
     matplotlib.figure.Figure
     """
-    plt = _pyplot()
+    from matplotlib.figure import Figure
+
     keys = list(result.runs)
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.8))
+    fig = Figure(figsize=(9, 3.8))
+    ax1, ax2 = fig.subplots(1, 2)
     ts, labels = [], []
     for k in keys:
         x = np.asarray(result.runs[k]["Ts"], dtype=float)
@@ -768,9 +811,12 @@ def figure_trajectories(result: LabResult, *, max_runs: int = 8, fit: FanFit = F
     -------
     matplotlib.figure.Figure
     """
-    plt = _pyplot()
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle
+
     keys = list(result.batches)
-    fig, axes = plt.subplots(1, len(keys), figsize=(3.4 * len(keys), 3.6), squeeze=False)
+    fig = Figure(figsize=(3.4 * len(keys), 3.6))
+    axes = fig.subplots(1, len(keys), squeeze=False)
     L = result.region.d_hi + 0.5
     g = np.linspace(-L, L, 241)
     Z1, Z2 = np.meshgrid(g, g)
@@ -783,7 +829,7 @@ def figure_trajectories(result: LabResult, *, max_runs: int = 8, fit: FanFit = F
         b = result.batches[k]
         ax.contourf(Z1, Z2, V, levels=20, cmap="viridis", alpha=0.6)
         for c in an.active_critical:
-            ax.add_patch(plt.Circle(fit.center, c.d, fill=False, ls="--",
+            ax.add_patch(Circle(fit.center, c.d, fill=False, ls="--",
                                     color="w" if c.kind == "maximum" else "0.3", lw=0.8))
         for j in range(min(max_runs, b.z1.shape[1])):
             ax.plot(b.z1[:, j], b.z2[:, j], lw=0.6)

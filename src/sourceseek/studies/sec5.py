@@ -17,7 +17,7 @@ Two things live here.
    script in ``analysis/`` that regenerates it (``fig_<name>.py``), the
    parameter sets, sweeps and readings it uses and the claims of
    :mod:`sourceseek.studies.audit` it bears on.
-:func:`sourceseek.report.figures.run_figure` runs one.
+   :func:`sourceseek.report.figures.run_figure` runs one.
 
 Random initial positions (the paper's "100 randomly chosen initial positions"
 does not say from where) come from the seeded distributions of
@@ -38,6 +38,7 @@ References
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import hashlib
 import itertools
 import math
@@ -46,14 +47,15 @@ import pickle
 import tempfile
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from types import MappingProxyType
+from typing import Any, cast
 
 import numpy as np
 
 from sourceseek.core.errors import IntegrationError, ParameterError, UnknownNameError
-from sourceseek.core.params import ParameterSet, get_parameter_set
+from sourceseek.core.params import TS_FRACTION, ParameterSet, get_parameter_set
 from sourceseek.core.readings import READING_OPTIONS, Reading
 from sourceseek.numeric.metrics import SETTLING_DEFINITIONS, settling_time
 
@@ -80,8 +82,6 @@ __all__ = [
     "run_dicts",
     "run_many",
     "run_numbers",
-    "save_figure",
-    "script_main",
     "random_gains",
     "simulate_run",
     "study_method",
@@ -108,8 +108,6 @@ _DT_GRADIENT = 0.01
 _SAMPLES_PER_PERIOD = 8
 _DT_ESC_MAX = 0.02
 _MIN_SAMPLES = 2001
-#: The T_s ball, as a fraction of the initial distance ([1] Sec. V.A: 20%).
-TS_FRACTION = 0.2
 
 
 # ---------------------------------------------------------------------------
@@ -146,7 +144,7 @@ def reading_grid(law: str) -> list[Reading]:
 
 def reading_label(reading: Reading | Mapping[str, str], law: str | None = None) -> str:
     """``key=value, ...`` for a reading (only ``grad_perp`` for the gradient law)."""
-    d = reading.as_dict() if isinstance(reading, Reading) else dict(reading)
+    d = reading.to_dict() if isinstance(reading, Reading) else dict(reading)
     if law == "gradient":
         d = {"grad_perp": d["grad_perp"]}
     return ", ".join(f"{k}={v}" for k, v in d.items())
@@ -204,7 +202,7 @@ class InitialPositionDistribution:
                 f"U[{self.theta_range_deg[0]:g}, {self.theta_range_deg[1]:g}) deg, independent, "
                 f"numpy default_rng(seed={self.seed})")
 
-    def as_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """JSON-ready description."""
         return {"name": self.name, "z1_range": list(self.z1_range),
                 "z2_range": list(self.z2_range), "theta_range_deg": list(self.theta_range_deg),
@@ -351,7 +349,9 @@ class RunRecord:
     d_avg_tail: float | None = None
     samples: int = 0
     wall_s: float = 0.0
-    trace: Mapping[str, np.ndarray] | None = field(default=None, repr=False, compare=False)
+    # dataclasses.field: the attribute `field` above shadows the name in this class body
+    trace: Mapping[str, np.ndarray] | None = dataclasses.field(default=None, repr=False,
+                                                               compare=False)
 
     @property
     def ok(self) -> bool:
@@ -428,8 +428,9 @@ def _record_to_plain(rec: RunRecord) -> dict:
 
 
 def _record_from_plain(d: dict) -> RunRecord:
-    return RunRecord(**{k: MappingProxyType(v) if kind == "mapping" else v
-                        for k, (kind, v) in d.items()})
+    kwargs: dict[str, Any] = {k: MappingProxyType(v) if kind == "mapping" else v
+                              for k, (kind, v) in d.items()}
+    return RunRecord(**kwargs)
 
 
 def _shared_dir() -> Path | None:
@@ -470,9 +471,9 @@ _SETUPS: dict[tuple, object] = {}
 
 def _setup(law: str, field_name: str, reading: Reading):
     """The compiled loop of (law, field, reading), built once per process."""
-    from sourceseek.api import resolve_setup
+    from sourceseek.studies.setup import resolve_setup
 
-    key = (law, field_name, tuple(sorted(reading.as_dict().items())))
+    key = (law, field_name, tuple(sorted(reading.to_dict().items())))
     if key not in _SETUPS:
         _SETUPS[key] = resolve_setup(law, field_name, reading=reading)
     return _SETUPS[key]
@@ -483,9 +484,9 @@ def simulate_run(
     field_name: str,
     params: ParameterSet,
     ic: Sequence[float],
+    *,
     reading: Reading,
     T: float,
-    *,
     keep: int = 0,
     extend_to: float | None = None,
     source: Sequence[float] = (0.0, 0.0),
@@ -527,19 +528,20 @@ def simulate_run(
     """
     ic3 = tuple(float(v) for v in ic)
     rd = reading.resolved(law)
-    args = (law, field_name, params, ic3, rd, int(keep), tuple(source), rtol, atol)
-    rec = _run_once(*args, float(T))
+    args = (law, field_name, params, ic3, rd)
+    opts = dict(keep=int(keep), source=tuple(source), rtol=rtol, atol=atol)
+    rec = _run_once(*args, T=float(T), **opts)
     while (extend_to is not None and rec.ok and not rec.reached("first_entry")
            and rec.T < extend_to):
-        rec = _run_once(*args, min(2.0 * rec.T, float(extend_to)))
+        rec = _run_once(*args, T=min(2.0 * rec.T, float(extend_to)), **opts)
     if rec.T_requested != float(T):
         rec = replace(rec, T_requested=float(T))
     return rec
 
 
-def _key(law, field_name, params, ic3, rd, source, rtol, atol, T) -> tuple:
+def _key(law, field_name, params, ic3, rd, *, source, rtol, atol, T) -> tuple:
     return (law, field_name, tuple(sorted(params.values.items())), ic3,
-            tuple(sorted(rd.as_dict().items())), T, tuple(source), rtol, atol)
+            tuple(sorted(rd.to_dict().items())), T, tuple(source), rtol, atol)
 
 
 def _memo_get(key: tuple, keep: int) -> RunRecord | None:
@@ -589,15 +591,15 @@ def study_method() -> str:
     return "dop853" if "dop853" in getattr(simulate, "METHODS", ()) else "cvodes"
 
 
-def _failed(law, field_name, values, rd, ic3, T, d0, exc, n, wall) -> RunRecord:
+def _failed(law, field_name, values, rd, ic3, *, T, d0, exc, n, wall) -> RunRecord:
     return RunRecord(law, field_name, MappingProxyType(dict(values)),
-                     MappingProxyType(rd.as_dict()), ic3, T, T, exc.cause, exc.time, str(exc),
+                     MappingProxyType(rd.to_dict()), ic3, T, T, exc.cause, exc.time, str(exc),
                      d0, None, MappingProxyType({k: math.inf for k in SETTLING_DEFINITIONS}),
                      samples=n, wall_s=wall)
 
 
-def _run_once(law, field_name, params, ic3, rd, keep, source, rtol, atol, T) -> RunRecord:
-    key = _key(law, field_name, params, ic3, rd, source, rtol, atol, T)
+def _run_once(law, field_name, params, ic3, rd, *, keep, source, rtol, atol, T) -> RunRecord:
+    key = _key(law, field_name, params, ic3, rd, source=source, rtol=rtol, atol=atol, T=T)
     hit = _memo_get(key, keep)
     if hit is not None:
         return hit
@@ -605,11 +607,11 @@ def _run_once(law, field_name, params, ic3, rd, keep, source, rtol, atol, T) -> 
         hit = _memo_get(key, keep)  # made by another process while this one waited
         if hit is not None:
             return hit
-        return _integrate_once(key, law, field_name, params, ic3, rd, keep, source, rtol,
-                               atol, T)
+        return _integrate_once(key, law, field_name, params, ic3, rd=rd, keep=keep,
+                               source=source, rtol=rtol, atol=atol, T=T)
 
 
-def _integrate_once(key, law, field_name, params, ic3, rd, keep, source, rtol, atol, T):
+def _integrate_once(key, law, field_name, params, ic3, *, rd, keep, source, rtol, atol, T):
     from sourceseek.numeric.simulate import integrate
 
     setup = _setup(law, field_name, rd)
@@ -621,16 +623,17 @@ def _integrate_once(key, law, field_name, params, ic3, rd, keep, source, rtol, a
         tr = integrate(setup.compiled, ic3, values, T, samples=n, rtol=rtol, atol=atol,
                        method=study_method())
     except IntegrationError as exc:
-        rec = _failed(law, setup.field.name, values, rd, ic3, T, d0, exc, n,
-                      time.perf_counter() - start)
+        rec = _failed(law, setup.field.name, values, rd, ic3, T=T, d0=d0, exc=exc, n=n,
+                      wall=time.perf_counter() - start)
     else:
-        rec = _reduce(tr.t, tr.z1, tr.z2, law, setup.field.name, values, rd, ic3, T, d0,
-                      source, keep, n, time.perf_counter() - start)
+        rec = _reduce(tr.t, tr.z1, tr.z2, law, setup.field.name, values=values, rd=rd,
+                      ic3=ic3, T=T, d0=d0, source=source, keep=keep, n=n,
+                      wall=time.perf_counter() - start)
     _memo_put(key, rec)
     return rec
 
 
-def _reduce(t, z1, z2, law, field_name, values, rd, ic3, T, d0, source, keep, n, wall):
+def _reduce(t, z1, z2, law, field_name, *, values, rd, ic3, T, d0, source, keep, n, wall):
     """A completed run's samples ``t, z1, z2`` (shape (N,)) reduced to a RunRecord."""
     ts = {}
     for definition in SETTLING_DEFINITIONS:
@@ -650,7 +653,7 @@ def _reduce(t, z1, z2, law, field_name, values, rd, ic3, T, d0, source, keep, n,
             d_tail = float(dav[ta >= ta[-1] - 0.1 * T].max())
     trace = _thin(t, z1, z2, keep) if keep else None
     return RunRecord(law, field_name, MappingProxyType(dict(values)),
-                     MappingProxyType(rd.as_dict()), ic3, T, T, "ok", None, "", d0,
+                     MappingProxyType(rd.to_dict()), ic3, T, T, "ok", None, "", d0,
                      float(d[-1]), MappingProxyType(ts), osc, d_avg, d_tail, n, wall,
                      MappingProxyType(trace) if trace is not None else None)
 
@@ -679,9 +682,9 @@ def run_many(
     field_name: str,
     params: ParameterSet,
     ics: Sequence[Sequence[float]],
+    *,
     reading: Reading,
     T: float,
-    *,
     keep: int = 0,
     source: Sequence[float] = (0.0, 0.0),
     rtol: float = STUDY_RTOL,
@@ -709,19 +712,20 @@ def run_many(
     rd = reading.resolved(law)
     ic3s = [tuple(float(v) for v in ic) for ic in ics]
     T = float(T)
-    keys = [_key(law, field_name, params, ic, rd, source, rtol, atol, T) for ic in ic3s]
+    keys = [_key(law, field_name, params, ic, rd, source=source, rtol=rtol, atol=atol, T=T)
+            for ic in ic3s]
     todo = [i for i, k in enumerate(keys) if _memo_get(k, keep) is None]
     if len(todo) > 1:
         with _shared_lock([keys[i] for i in todo]):
             # another process may have made them while this one waited
             todo = [i for i in todo if _memo_get(keys[i], keep) is None]
-            _integrate_batch(todo, keys, law, field_name, params, ic3s, rd, T, keep, source,
-                             rtol, atol)
-    return [simulate_run(law, field_name, params, ic, rd, T, keep=keep, source=source,
-                         rtol=rtol, atol=atol, **kwargs) for ic in ic3s]
+            _integrate_batch(todo, keys, law, field_name, params, ic3s=ic3s, rd=rd, T=T,
+                             keep=keep, source=source, rtol=rtol, atol=atol)
+    return [simulate_run(law, field_name, params, ic, reading=rd, T=T, keep=keep,
+                         source=source, rtol=rtol, atol=atol, **kwargs) for ic in ic3s]
 
 
-def _integrate_batch(todo, keys, law, field_name, params, ic3s, rd, T, keep, source, rtol,
+def _integrate_batch(todo, keys, law, field_name, params, *, ic3s, rd, T, keep, source, rtol,
                      atol) -> None:
     """Integrate the runs `todo` (indices into `ic3s`) as compiled batches and memoize them."""
     from sourceseek.numeric import simulate
@@ -745,11 +749,12 @@ def _integrate_batch(todo, keys, law, field_name, params, ic3s, rd, T, keep, sou
                 ic = ic3s[i]
                 d0 = float(math.hypot(ic[0] - source[0], ic[1] - source[1]))
                 if j in b.failures:
-                    rec = _failed(law, setup.field.name, values, rd, ic, T, d0, b.failures[j],
-                                  n, wall)
+                    rec = _failed(law, setup.field.name, values, rd, ic, T=T, d0=d0,
+                                  exc=b.failures[j], n=n, wall=wall)
                 else:
                     rec = _reduce(b.t, b.x[j, :, iz1], b.x[j, :, iz2], law, setup.field.name,
-                                  values, rd, ic, T, d0, source, keep, n, wall)
+                                  values=values, rd=rd, ic3=ic, T=T, d0=d0, source=source,
+                                  keep=keep, n=n, wall=wall)
                 _memo_put(keys[i], rec)
 
 
@@ -777,9 +782,8 @@ QUICK_FIGURE_READINGS = 2
 #: In a quick run, a sweep's runs are extended up to this many times its longest horizon used
 #: (a full run: up to the longest horizon of the whole sweep).
 QUICK_EXTEND_FACTOR = 4.0
-#: [1] Sec. VI.B: "implementing the dither frequency higher than 2 rad/s was not possible".
-PAPER_DRIVE_LIMIT_OMEGA0 = 2.0
-#: Dither frequencies above the paper's hardware limit run through the drive model [rad/s].
+#: Dither frequencies above the paper's hardware limit ([1] Sec. VI.B,
+#: :data:`sourceseek.core.params.NEXUS_DITHER_LIMIT`) run through the drive model [rad/s].
 DRIVE_ABOVE_LIMIT_OMEGA0 = (3.0, 5.0)
 #: Proposition 2 is tested from the paper's default omega0 (10 rad/s) upwards, each run to
 #: the caption's running time capped at PROP2_HORIZON_CAP [s] (cost: omega0 = 100 rad/s to
@@ -826,7 +830,7 @@ class StudySizes:
     sweep_count: int | None
     prop1_T: float
 
-    def as_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """JSON-ready."""
         return {"quick": self.quick, "n_random": self.n_random, "n_global": self.n_global,
                 "n_near": self.n_near, "n_box_w": self.n_box_w,
@@ -974,7 +978,7 @@ class FigureSpec:
         """File name of the figure, without extension."""
         return f"fig_{self.name}"
 
-    def as_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """JSON-ready description."""
         return {"name": self.name, "paper_figure": self.paper_figure, "title": self.title,
                 "script": f"analysis/{self.script}.py", "parameter_sets": list(self.parameter_sets),
@@ -1078,44 +1082,6 @@ def get_figure(name: str) -> FigureSpec:
             f"unknown figure {name!r} (known: {', '.join(FIGURES)})") from None
 
 
-def save_figure(fig, out: str | Path, stem: str) -> list[str]:
-    """Save a Matplotlib figure as ``stem.png`` and ``stem.pdf`` in `out`; close it.
-
-    Parameters
-    ----------
-    fig : matplotlib.figure.Figure
-        The figure.
-    out : path-like
-        Folder (created if missing).
-    stem : str
-        File name without extension.
-
-    Returns
-    -------
-    list of str
-        The paths written.
-    """
-    import matplotlib.pyplot as plt
-
-    from sourceseek.core.errors import SourceseekError
-
-    folder = Path(out)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        paths = []
-        fig.tight_layout()
-        for ext in ("png", "pdf"):
-            p = folder / f"{stem}.{ext}"
-            fig.savefig(p, dpi=110 if ext == "png" else None)
-            paths.append(str(p))
-    except OSError as exc:
-        raise SourceseekError(f"cannot write the figure {stem} to {folder}: "
-                              f"{exc.strerror or exc}") from None
-    finally:
-        plt.close(fig)
-    return paths
-
-
 def parameter_set(name: str, set_values: Mapping[str, float] | None = None) -> ParameterSet:
     """The paper's parameter set `name` with `set_values` applied (where the law has them)."""
     ps = get_parameter_set(name)
@@ -1129,41 +1095,6 @@ def parameter_set(name: str, set_values: Mapping[str, float] | None = None) -> P
 TRACE_POINTS = 1500
 
 
-def script_main(run, description: str, argv: Sequence[str] | None = None) -> int:
-    """The ``main()`` of a figure script: ``--quick``, ``--out DIR``; prints the files.
-
-    Parameters
-    ----------
-    run : callable
-        The script's ``run(*, quick, out) -> dict``.
-    description : str
-        Help text.
-    argv : sequence of str, optional
-        Arguments (default: ``sys.argv[1:]``).
-
-    Returns
-    -------
-    int
-        Exit status (0).
-    """
-    import argparse
-    import json
-
-    ap = argparse.ArgumentParser(description=description)
-    ap.add_argument("--quick", action="store_true", help="reduced run (fewer, shorter runs)")
-    ap.add_argument("--out", default="figures", metavar="DIR",
-                    help="folder for the PNG and PDF files (default figures/)")
-    ap.add_argument("--json", action="store_true", help="print the figure's numbers as JSON")
-    args = ap.parse_args(argv)
-    res = run(quick=args.quick, out=Path(args.out))
-    if args.json:
-        print(json.dumps(res["results"], indent=1, default=float))
-    else:
-        for f in res["files"]:
-            print(f)
-    return 0
-
-
 def run_dicts(records: Sequence[RunRecord]) -> list[dict]:
     """JSON-ready dictionaries of `records`, with their traces."""
     return [r.to_dict(trace=True) for r in records]
@@ -1172,7 +1103,8 @@ def run_dicts(records: Sequence[RunRecord]) -> list[dict]:
 def run_numbers(record: RunRecord) -> dict[str, object]:
     """The numbers of one run a figure quotes: status, T_s, final distance, failure time."""
     d = record.to_dict()
+    ts = cast("dict[str, float | None]", d["Ts"])
     return {"ic": d["ic"], "status": d["status"], "failure_time": d["failure_time"],
-            "Ts_first_entry": d["Ts"]["first_entry"], "Ts_settle": d["Ts"]["settle"],
+            "Ts_first_entry": ts["first_entry"], "Ts_settle": ts["settle"],
             "d0": d["d0"], "d_final": d["d_final"], "oscillation": d["oscillation"],
             "T": d["T"]}

@@ -39,9 +39,10 @@ References
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import sympy as sp
 
@@ -244,7 +245,7 @@ def frozen_rates(reading: Reading | None = None) -> dict[str, sp.Expr]:
         ``z1_tilde``, ``z2_tilde``, ``theta_tilde``.
     """
     rd = (reading or Reading()).resolved("esc")
-    Jm = sp.Symbol("J_measured", real=True)
+    Jm = S.J_measured
     th_w = sp.Symbol("theta_w", real=True)
     law = model.esc_law(Jm, rd, theta=th_w, t=lam / w0)
     f = model.unicycle(law["u"], law["omega"], th_w)
@@ -541,7 +542,8 @@ class PhaseLockedModel:
     kappa: sp.Expr
     U0: sp.Expr
     W0: sp.Expr
-    validity: tuple[str, ...] = field(default_factory=tuple)
+    # dataclasses.field: the attribute `field` above shadows the name in this class body
+    validity: tuple[str, ...] = dataclasses.field(default_factory=tuple)
 
     def locked_orbit(self, values) -> dict[str, float]:
         """The locked orbit at numeric parameter values (whether the heading locks at all).
@@ -601,7 +603,7 @@ def _collect(x: sp.Expr) -> sp.Expr:
 
 def _law_parts(reading: Reading):
     """The ESC law's u and omega with theta = tau + psi, t = tau/omega0, Delta symbolic."""
-    Jm = sp.Symbol("J_measured", real=True)
+    Jm = S.J_measured
     law = model.esc_law(Jm, reading, theta=tau + psi, t=tau / w0)
     u = sp.expand(law["u"].subs(Jm, D + S.eta))
     om = sp.expand(law["omega"].subs(Jm, D + S.eta))

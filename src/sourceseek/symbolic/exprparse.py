@@ -29,6 +29,7 @@ from fractions import Fraction
 import sympy as sp
 
 from sourceseek.core.errors import ExpressionError
+from sourceseek.core.params import FIELD_PARAMETERS
 from sourceseek.symbolic import symbols as S
 
 __all__ = [
@@ -56,14 +57,12 @@ MAX_LITERAL = 1e15
 MAX_MAGNITUDE = 300
 
 #: Names a field expression may use, and the symbols they stand for.
+#: The position (eq:unicycle_model) and the parameters of the quadratic map
+#: ([1] eq:quadratic_J, :data:`sourceseek.core.params.FIELD_PARAMETERS`).
 VARIABLES: dict[str, sp.Symbol] = {
     "z1": S.z1,
     "z2": S.z2,
-    "c1": S.c1,
-    "c2": S.c2,
-    "J_star": S.J_star,
-    "z1_star": S.z1_star,
-    "z2_star": S.z2_star,
+    **{name: S.by_name(name) for name in FIELD_PARAMETERS},
 }
 CONSTANTS: dict[str, sp.Expr] = {"pi": sp.pi, "E": sp.E}
 #: Elementary functions a field expression may call (one argument each).
@@ -179,6 +178,9 @@ class _Builder:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise _refuse(self.text, node, _token(self.text, node), "only real numbers allowed")
         literal = ast.get_source_segment(self.text, node) or repr(value)
+        if literal[:2].lower() in ("0x", "0o", "0b") or "_" in literal:
+            raise _refuse(self.text, node, literal,
+                          "only decimal numbers are allowed (like 16, 1.5 or 2e-3), as in --set")
         if len(literal) > 30 or abs(float(value)) > MAX_LITERAL:
             raise _refuse(self.text, node, literal, f"numbers are limited to {MAX_LITERAL:g}")
         frac = Fraction(literal) if not isinstance(value, int) else Fraction(value)
@@ -327,7 +329,38 @@ def parse_expression(text: str, *, variables: dict[str, sp.Symbol] | None = None
         raise ExpressionError("expression nested too deeply to parse") from None
     builder = _Builder(text.strip(), dict(VARIABLES if variables is None else variables))
     expr, _ = builder.build(tree, 0)
+    _check_canonical(expr)
     return expr
+
+
+def _check_canonical(expr: sp.Expr) -> None:
+    """Limits checked on the expression SymPy made, after its own folding.
+
+    SymPy folds while it builds (``exp(690)*exp(690)`` becomes ``exp(1380)``), so the
+    bounds on numbers are checked again on every constant subexpression of the final
+    expression; and a field must be real: a subexpression that SymPy knows to be
+    non-real for every real ``z1, z2`` (``log(-1)``, ``(-1)**0.5``,
+    ``sqrt(-z1**2 - 1)``) is refused.
+
+    Raises
+    ------
+    ExpressionError
+        If a constant exceeds 10^MAX_MAGNITUDE in magnitude, or the expression is
+        complex-valued.
+    """
+    for node in sp.preorder_traversal(expr):
+        if not isinstance(node, sp.Expr):
+            continue
+        if node.is_extended_real is False:
+            raise ExpressionError(
+                f"the field is complex-valued: {sp.sstr(node)} is not real for real z1, z2 "
+                "(a potential field J must be real)")
+        if node.is_number and not node.is_Rational and node != 0:
+            lc = _log10_abs(node)
+            if lc is None or abs(lc) > MAX_MAGNITUDE:
+                raise ExpressionError(
+                    f"a number in the expression exceeds 10^{MAX_MAGNITUDE} in magnitude "
+                    f"({sp.sstr(node)[:40]})")
 
 
 def as_expr(value) -> sp.Basic:

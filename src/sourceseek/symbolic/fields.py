@@ -17,9 +17,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from types import MappingProxyType
+from typing import cast
 
 import sympy as sp
 
+from sourceseek.core import params as P
 from sourceseek.core.errors import ParameterError, UnknownNameError
 from sourceseek.core.params import FAN_FIT, FanFit, check_finite
 from sourceseek.symbolic import symbols as S
@@ -34,7 +36,9 @@ __all__ = [
     "hessian",
 ]
 
-FIELD_PARAMETERS = (S.c1, S.c2, S.J_star, S.z1_star, S.z2_star)
+#: The symbols of the quadratic map's parameters, [1] eq:quadratic_J
+#: (:data:`sourceseek.core.params.FIELD_PARAMETERS`).
+FIELD_PARAMETERS = tuple(S.by_name(name) for name in P.FIELD_PARAMETERS)
 
 
 def gradient(expr: sp.Expr) -> sp.Matrix:
@@ -189,7 +193,7 @@ class Field:
                 unique.append((g, kind))
         return unique
 
-    def as_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, object]:
         """Return a JSON-ready description."""
         return {
             "name": self.name,
@@ -233,7 +237,7 @@ def fan_field(fit: FanFit = FAN_FIT) -> Field:
         maximizer=None,
         active_region=f"d >= {fit.d_min:g} m from the fan",
         d_min=fit.d_min,
-        center=tuple(fit.center),
+        center=cast("tuple[float, float]", tuple(fit.center)),
     )
 
 

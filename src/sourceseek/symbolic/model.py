@@ -37,8 +37,9 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from types import MappingProxyType
 
 import sympy as sp
@@ -63,6 +64,7 @@ __all__ = [
     "v_theta",
     "washout",
     "washout_state_space",
+    "washout_transfer_function",
 ]
 
 #: Symbols for the initial condition (z1(0), z2(0), theta(0)).
@@ -203,7 +205,8 @@ class ClosedLoop:
     parameters: tuple[sp.Symbol, ...]
     field: Field | None
     reading: Reading
-    signals: Mapping[str, sp.Expr] = field(default_factory=dict)
+    # dataclasses.field: the attribute `field` above shadows the name in this class body
+    signals: Mapping[str, sp.Expr] = dataclasses.field(default_factory=dict)
     initial_state: tuple[sp.Expr, ...] = ()
     labels: tuple[str, ...] = ()
 
@@ -392,6 +395,25 @@ def washout_state_space() -> tuple[sp.Matrix, sp.Matrix, sp.Matrix, sp.Matrix]:
         sp.Matrix([[sp.diff(y, S.eta)]]),
         sp.Matrix([[sp.diff(y, J_in)]]),
     )
+
+
+def washout_transfer_function() -> sp.Expr:
+    """The washout's transfer function ``H(s) = Delta(s) / J(s)``, derived from :func:`washout`.
+
+    The Laplace transform of the linear state equation of :func:`washout_state_space`
+    (``eta' = A eta + B J``, ``Delta = C eta + D J``, from rest) gives ``H(s) = C (s - A)^-1
+    B + D``; with ``A = -h, B = h, C = -1, D = 1`` it is the high-pass ``s / (s + h)`` of
+    [1] Sec. III.B and the Appendix ("the high-pass filter s/(s+h)").
+
+    Returns
+    -------
+    sympy.Expr
+        A rational function of the Laplace variable :data:`sourceseek.symbolic.symbols.s`
+        and ``h``, in lowest terms.
+    """
+    A, B, C, D = washout_state_space()
+    H = C * (S.s * sp.eye(A.shape[0]) - A).inv() * B + D
+    return sp.cancel(H[0, 0])
 
 
 def esc_gradient_estimate(

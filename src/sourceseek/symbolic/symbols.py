@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from sourceseek.core.params import SETTABLE
+
 __all__ = [
     "GLOSSARY",
     "PARAMETER_NAMES",
@@ -67,6 +69,8 @@ J = sp.Function("J", real=True)
 eta = sp.Symbol("eta", **_R)  # washout low-pass state, eta = (g_l * J)(t)
 Delta = sp.Symbol("Delta", **_R)  # washout output Delta = J - eta (eq:delta)
 e = sp.Symbol("e", **_R)  # washout error e = eta - J* (Appendix)
+J_measured = sp.Symbol("J_measured", **_R)  # measured potential, the washout input (Fig. 2)
+s = sp.Symbol("s")  # Laplace variable of the washout s/(s+h) (Sec. III.B, Appendix)
 z1_tilde = sp.Symbol("z1_tilde", **_R)  # shifted z1 (Appendix)
 z2_tilde = sp.Symbol("z2_tilde", **_R)  # shifted z2 (Appendix)
 theta_tilde = sp.Symbol("theta_tilde", **_R)  # shifted heading (Appendix)
@@ -130,6 +134,9 @@ GLOSSARY: dict[str, GlossaryEntry] = {
         GlossaryEntry(eta, "washout low-pass state (g_l * J)(t)", "", "Appendix"),
         GlossaryEntry(Delta, "washout output", "", "eq:delta"),
         GlossaryEntry(e, "washout error (g_l * J) - J*", "", "Appendix"),
+        GlossaryEntry(J_measured, "measured potential fed to the ESC (washout input)", "",
+                      "Fig. 'Model of Extremum Seeking Control'"),
+        GlossaryEntry(s, "Laplace variable of the washout s/(s+h)", "rad/s", "Appendix"),
         GlossaryEntry(z1_tilde, "shifted z1: z1 - z1* - a sin(omega0 t)", "m", "Appendix"),
         GlossaryEntry(z2_tilde, "shifted z2: z2 - z2* + a cos(omega0 t)", "m", "Appendix"),
         GlossaryEntry(theta_tilde, "shifted heading theta - theta*", "rad", "Appendix"),
@@ -141,21 +148,9 @@ GLOSSARY: dict[str, GlossaryEntry] = {
 }
 
 #: Names accepted by ``--set key=value``: the design parameters of the laws
-#: and the parameters of the quadratic map.
-PARAMETER_NAMES: tuple[str, ...] = (
-    "k1",
-    "k2",
-    "a",
-    "h",
-    "C_z1",
-    "C_z2",
-    "omega0",
-    "c1",
-    "c2",
-    "J_star",
-    "z1_star",
-    "z2_star",
-)
+#: ([1] eq:control_laws, eq:ESC_control_laws) and the parameters of the quadratic map
+#: ([1] eq:quadratic_J); the list is :data:`sourceseek.core.params.SETTABLE`.
+PARAMETER_NAMES: tuple[str, ...] = SETTABLE
 
 
 def by_name(name: str) -> sp.Symbol:

@@ -17,14 +17,15 @@ References
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from sourceseek.report.plots import averaging_error_figure, save_figure
+from sourceseek.report.figsave import save_figure
+from sourceseek.report.plots import averaging_error_figure
+from sourceseek.report.sections import script_arguments
 from sourceseek.studies.averaging_error import DEFAULT_OMEGA0, averaging_error_sweep
 
 REPORT_SECTION = {"id": "averaging", "title": "The averaging error of the ESC loop", "order": 45}
@@ -52,7 +53,7 @@ def run(*, quick: bool = False) -> dict:
     """
     omegas = QUICK_OMEGA0 if quick else DEFAULT_OMEGA0
     T = 8.0 if quick else 30.0
-    out = {}
+    out: dict[str, object] = {}
     for init in ("rest", "steady"):
         out[init] = averaging_error_sweep("quadratic", IC, omega0=omegas, T=T,
                                           reading={"washout_init": init}, keep_curves=True)
@@ -67,9 +68,10 @@ def run(*, quick: bool = False) -> dict:
 
 
 def _trajectory_figure(res, figures_dir, name):
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    fig = Figure(figsize=(9, 3.6))
+    axes = fig.subplots(1, 2)
     ws = sorted(res.curves)
     pick = [ws[0], ws[-1]] if len(ws) > 1 else ws
     for ax, w in zip(axes, pick, strict=False):
@@ -86,7 +88,8 @@ def _trajectory_figure(res, figures_dir, name):
         ax.set_ylabel("z2 [m]")
         ax.set_aspect("equal", adjustable="datalim")
     axes[0].legend(fontsize=7)
-    return save_figure(fig, figures_dir, name)
+    save_figure(fig, figures_dir, name)
+    return f"figures/{name}"
 
 
 def report_section(ctx):
@@ -101,7 +104,7 @@ def report_section(ctx):
                     Code("sourceseek averaging --json"), " (one reading per run)."])]
     fig = averaging_error_figure([res["rest"], res["steady"]],
                                  [" (washout at rest)", " (washout steady)"])
-    path = save_figure(fig, ctx.figures_dir, "averaging_error")
+    save_figure(fig, ctx.figures_dir, "averaging_error")
     for init in ("rest", "steady"):
         r = res[init]
         key = f"averaging.{init}"
@@ -140,10 +143,10 @@ def report_section(ctx):
                                      "average against the two averaged models, at the lowest "
                                      "and highest omega0 of the sweep (script "
                                      "analysis/averaging_error.py)."]))
-    blocks.append(Figure(path, ["Averaging error against omega0 for the paper's averaged system "
-                                "(red) and the corrected phase-locked model (blue), Sec. V "
-                                "parameters, quadratic map, both washout readings (script "
-                                "analysis/averaging_error.py)."]))
+    blocks.append(Figure("figures/averaging_error", [
+        "Averaging error against omega0 for the paper's averaged system (red) and the "
+        "corrected phase-locked model (blue), Sec. V parameters, quadratic map, both washout "
+        "readings (script analysis/averaging_error.py)."]))
     if res["k2a_scan"]:
         rows = []
         R["k2a_scan"] = []
@@ -172,10 +175,7 @@ def report_section(ctx):
 
 def main(argv: list[str] | None = None) -> int:
     """Run the study and write its numbers (JSON) and figure."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="reduced run")
-    ap.add_argument("--out", default="out/averaging_error", help="output folder")
-    args = ap.parse_args(argv)
+    args = script_arguments(__doc__, argv, out="out/averaging_error")
     res = run(quick=args.quick)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

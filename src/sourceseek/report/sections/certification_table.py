@@ -20,22 +20,21 @@ References
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from sourceseek.codegen.generate import numpy_function  # noqa: E402
-from sourceseek.numeric.certify import CLAIMS, WITNESS_PRECISION  # noqa: E402
-from sourceseek.studies import claims  # noqa: E402
-from sourceseek.symbolic import symbols as S  # noqa: E402
-from sourceseek.symbolic.fields import FIELDS  # noqa: E402
+from sourceseek.codegen.generate import numpy_function
+from sourceseek.numeric.certify import CLAIMS, WITNESS_PRECISION
+from sourceseek.report.figsave import save_figure
+from sourceseek.report.sections import script_arguments
+from sourceseek.studies import claims
+from sourceseek.symbolic import symbols as S
+from sourceseek.symbolic.fields import FIELDS
 
 REPORT_SECTION = {"id": "certification", "title": "Certification of the propositions' claims "
                   "per field", "order": 30}
@@ -97,19 +96,19 @@ def run(*, quick: bool = False, out: str | Path = "certification_out",
         fld = FIELDS[name]
         entry: dict[str, object] = {"expression": str(fld.J)}
         iv = claims.check_field(fld, method="interval")
-        entry["region"] = iv.region.as_dict()
-        entry["interval"] = {k: _slim(v.as_dict()) for k, v in iv.checks.items()}
+        entry["region"] = iv.region.to_dict()
+        entry["interval"] = {k: _slim(v.to_dict()) for k, v in iv.checks.items()}
         entry["interval_time_s"] = iv.time_s
         if not quick:
             gr = claims.check_field(fld, method="grid")
-            entry["grid"] = {k: _slim(v.as_dict()) for k, v in gr.checks.items()}
+            entry["grid"] = {k: _slim(v.to_dict()) for k, v in gr.checks.items()}
             entry["grid_time_s"] = gr.time_s
         # a concavity witness inside the figure's window (near the maximizer)
         half = _HALF.get(name, 1.0)
         win = claims.make_region(fld, (-half, half, -half, half))
         near = claims.check_field(fld, win, method="interval", claims=["strictly_concave"])
         entry["window"] = {"half_width": half,
-                           "strictly_concave": _slim(near.checks["strictly_concave"].as_dict())}
+                           "strictly_concave": _slim(near.checks["strictly_concave"].to_dict())}
         res[name] = entry
     paper = []
     for name, check, says in PAPER_SAYS:
@@ -135,7 +134,8 @@ def _slim(d: dict) -> dict:
 
 def _figure(res: dict, out: Path, n: int) -> list[str]:
     names = list(res)
-    fig, axes = plt.subplots(1, len(names), figsize=(3.3 * len(names), 3.4), squeeze=False)
+    fig = Figure(figsize=(3.3 * len(names), 3.4))
+    axes = fig.subplots(1, len(names), squeeze=False)
     for ax, name in zip(axes[0], names, strict=True):
         fld = FIELDS[name]
         box = res[name]["region"]["box"]
@@ -155,7 +155,7 @@ def _figure(res: dict, out: Path, n: int) -> list[str]:
         iv = res[name]["interval"]
         for p in iv["unique_critical_point"].get("critical_points", []):
             if p["radius"] is not None:
-                ax.add_patch(plt.Circle((0, 0), p["radius"], fill=False, lw=1.2,
+                ax.add_patch(Circle((0, 0), p["radius"], fill=False, lw=1.2,
                                         color="r" if "maxima" in p["kind"] else "b"))
             else:
                 ax.plot(p["z1"], p["z2"], "r^" if "maxim" in p["kind"] else "bs", ms=6)
@@ -163,7 +163,7 @@ def _figure(res: dict, out: Path, n: int) -> list[str]:
         if w is not None:
             ax.plot(w["z1"], w["z2"], "kx", ms=8, mew=2)
         if disk:
-            ax.add_patch(plt.Circle(tuple(disk["center"]), disk["radius"], color="0.45"))
+            ax.add_patch(Circle(tuple(disk["center"]), disk["radius"], color="0.45"))
         ax.set_xlim(-half, half)
         ax.set_ylim(-half, half)
         ax.set_aspect("equal")
@@ -171,14 +171,7 @@ def _figure(res: dict, out: Path, n: int) -> list[str]:
         ax.set_xlabel("z1 [m]")
     axes[0][0].set_ylabel("z2 [m]")
     fig.tight_layout()
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for ext in ("png", "pdf"):
-        p = out / f"certification_map.{ext}"
-        fig.savefig(p, dpi=140)
-        paths.append(str(p))
-    plt.close(fig)
-    return paths
+    return save_figure(fig, out, "certification_map")
 
 
 def _status_cell(key: str, c: dict):
@@ -345,10 +338,8 @@ def report_section(ctx):
 
 def main(argv: list[str] | None = None) -> int:
     """Run the table standalone and write its JSON and figure."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="interval method only, coarse figure")
-    ap.add_argument("--out", default="certification_out", help="output folder")
-    args = ap.parse_args(argv)
+    args = script_arguments(__doc__, argv, out="certification_out",
+                            quick="interval method only, coarse figure")
     res = run(quick=args.quick, out=args.out)
     Path(args.out).mkdir(parents=True, exist_ok=True)
     (Path(args.out) / "certification.json").write_text(json.dumps(res, indent=2, default=str))

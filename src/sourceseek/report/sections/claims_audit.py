@@ -16,11 +16,12 @@ References
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from collections import Counter
 
+from sourceseek.core.params import TS_FRACTION
+from sourceseek.report.sections import script_arguments
 from sourceseek.studies import audit as A
 from sourceseek.studies import sec5 as R
 
@@ -73,8 +74,8 @@ def run(*, quick: bool = False, precomputed: dict | None = None) -> dict:
     counts = Counter(r.verdict.split(" reading")[0] for r in results)
     return {"claims": [r.details() for r in results], "counts": dict(counts),
             "omitted": A.quick_omitted() if quick else [],
-            "sizes": R.study_sizes(quick).as_dict(), "alpha": A.ALPHA,
-            "ts_fraction": R.TS_FRACTION, "ts_percent": 100 * R.TS_FRACTION}
+            "sizes": R.study_sizes(quick).to_dict(), "alpha": A.ALPHA,
+            "ts_fraction": TS_FRACTION, "ts_percent": 100 * TS_FRACTION}
 
 
 def _value(e: dict, key: str):
@@ -199,10 +200,7 @@ def _shown_readings(c: dict) -> set[str]:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the audit from the command line and print the verdicts (or JSON)."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="reduced runs")
-    ap.add_argument("--json", action="store_true", help="print the results as JSON")
-    args = ap.parse_args(argv)
+    args = script_arguments(__doc__, argv, quick="reduced runs", json_option=True)
     res = run(quick=args.quick)
     if args.json:
         print(json.dumps(res, indent=1))

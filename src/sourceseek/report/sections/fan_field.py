@@ -21,21 +21,19 @@ References
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from sourceseek.core.params import FAN_FIT, get_parameter_set  # noqa: E402
-from sourceseek.report.plots import save_files  # noqa: E402
-from sourceseek.studies.fan import (  # noqa: E402
+from sourceseek.core.params import FAN_FIT, get_parameter_set
+from sourceseek.report.figsave import save_figure
+from sourceseek.report.sections import script_arguments
+from sourceseek.studies.fan import (
     analyze_fan,
     fan_functions,
     radial_rate_identity,
@@ -65,7 +63,7 @@ def run(*, quick: bool = False, out: str | Path = "fan_field_out") -> dict:
     Returns
     -------
     dict
-        ``analysis`` (:meth:`FanAnalysis.as_dict`), ``radial_identity`` (whether
+        ``analysis`` (:meth:`FanAnalysis.to_dict`), ``radial_identity`` (whether
         d' = k1 v_d <r_hat, v>^2 simplified to 0), ``releases`` (predicted),
         ``simulated`` (closed-loop runs), ``agree`` (prediction and simulation
         agree for every release), ``sign_relation`` (area fractions of the map
@@ -83,12 +81,12 @@ def run(*, quick: bool = False, out: str | Path = "fan_field_out") -> dict:
                              T=60.0 if quick else 100.0)
     agree = True
     for p in pred:
-        for s in (s for s in sims if s["d0"] == p.d0):
+        for s in (s for s in sims if s.d0 == p.d0):
             if p.d_final is None:
-                agree &= bool(s["left_active_area"])
+                agree &= bool(s.left_active_area)
             else:
-                agree &= (not s["left_active_area"]) and s["d_final"] is not None and abs(
-                    s["d_final"] - p.d_final) < 1e-3
+                agree &= (not s.left_active_area) and s.d_final is not None and abs(
+                    s.d_final - p.d_final) < 1e-3
     # maps
     n = 161 if quick else 401
     g = np.linspace(-MAP_HALF_WIDTH, MAP_HALF_WIDTH, n)
@@ -105,7 +103,8 @@ def run(*, quick: bool = False, out: str | Path = "fan_field_out") -> dict:
     inside = ok & (dist <= MAP_HALF_WIDTH)
     agree_frac = float(np.mean(C[inside] > 0))
     fail_frac = float(np.mean(C[inside] < 0))
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.4))
+    fig = Figure(figsize=(10, 4.4))
+    axes = fig.subplots(1, 2)
     cs = axes[0].contourf(Z1, Z2, V, levels=30, cmap="viridis")
     fig.colorbar(cs, ax=axes[0], label="v [m/s]")
     cs2 = axes[1].contourf(Z1, Z2, np.log10(G), levels=30, cmap="magma")
@@ -119,20 +118,21 @@ def run(*, quick: bool = False, out: str | Path = "fan_field_out") -> dict:
     axes[1].contour(Z1, Z2, C, levels=[0.0], colors="c", linewidths=0.8)
     for ax in axes:
         for c in an.active_critical:
-            ax.add_patch(plt.Circle(fit.center, c.d, fill=False, ls="--", lw=1.0,
+            ax.add_patch(Circle(fit.center, c.d, fill=False, ls="--", lw=1.0,
                                     color="r" if c.kind == "maximum" else "b"))
-        ax.add_patch(plt.Circle(fit.center, fit.d_min, fill=True, color="0.85"))
+        ax.add_patch(Circle(fit.center, fit.d_min, fill=True, color="0.85"))
         ax.set_aspect("equal")
         ax.set_xlabel("z1 [m]")
         ax.set_ylabel("z2 [m]")
     axes[0].set_title("speed v and airflow w (arrows)", fontsize=9)
     axes[1].set_title("|grad J|; red: ridge, blue: valley", fontsize=9)
     fig.tight_layout()
-    figs = save_files(fig, out, "fan_field_maps")
+    figs = save_figure(fig, out, "fan_field_maps")
     # profiles
     R = np.linspace(0.0, 1.2, 601)
     d = np.linspace(fit.d_min, 12.0, 2001)
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    fig = Figure(figsize=(10, 3.6))
+    axes = fig.subplots(1, 2)
     axes[0].plot(R, np.asarray(fns["v"](fit.r_f / np.maximum(R, 1e-9)), dtype=float))
     axes[0].axvspan(0, an.R_max, color="0.9", label="active area d >= d_min")
     axes[0].set_xlabel("R = r_f / d")
@@ -148,14 +148,14 @@ def run(*, quick: bool = False, out: str | Path = "fan_field_out") -> dict:
     axes[1].set_xlabel("d [m]")
     axes[1].set_ylabel("v [m/s]")
     fig.tight_layout()
-    figs += save_files(fig, out, "fan_field_profile")
+    figs += save_figure(fig, out, "fan_field_profile")
     ring = [i for i in an.intervals if not i.upwind_is_gradient and math.isfinite(i.d_hi)
             and i.trend == "increasing"]
     return {
-        "analysis": an.as_dict(),
+        "analysis": an.to_dict(),
         "radial_identity": bool(residual == 0),
-        "releases": [p.as_dict() for p in pred],
-        "simulated": sims,
+        "releases": [p.to_dict() for p in pred],
+        "simulated": [s.to_dict() for s in sims],
         "agree": bool(agree),
         "sign_relation": {"map_half_width": MAP_HALF_WIDTH, "agree_fraction": agree_frac,
                           "fail_fraction": fail_frac,
@@ -276,10 +276,7 @@ def report_section(ctx):
 
 def main(argv: list[str] | None = None) -> int:
     """Command line: ``python analysis/fan_field.py [--quick] [--out DIR]``."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--quick", action="store_true", help="reduced run")
-    p.add_argument("--out", default="fan_field_out", help="output folder")
-    a = p.parse_args(argv)
+    a = script_arguments(__doc__, argv, out="fan_field_out")
     res = run(quick=a.quick, out=a.out)
     Path(a.out, "fan_field.json").write_text(json.dumps(res, indent=2, default=float) + "\n")
     print(json.dumps({k: res[k] for k in ("agree", "radial_identity", "sign_relation")}))

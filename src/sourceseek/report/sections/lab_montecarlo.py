@@ -28,25 +28,28 @@ References
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+from scipy.stats import spearmanr
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from scipy.stats import spearmanr  # noqa: E402
-
-from sourceseek.core.params import FAN_FIT, SENSOR_CALIBRATION, get_parameter_set  # noqa: E402
-from sourceseek.core.readings import Reading  # noqa: E402
-from sourceseek.numeric.sensors import GradientEstimator, SensorArray, SensorConfig  # noqa: E402
-from sourceseek.report.plots import save_files  # noqa: E402
-from sourceseek.studies.fan import analyze_fan, fan_functions  # noqa: E402
-from sourceseek.studies.lab import (  # noqa: E402
+from sourceseek.core.params import (
+    FAN_FIT,
+    NEXUS_DITHER_LIMIT,
+    SENSOR_CALIBRATION,
+    TS_FRACTION,
+    get_parameter_set,
+)
+from sourceseek.core.readings import Reading
+from sourceseek.numeric.sensors import GradientEstimator, SensorArray, SensorConfig
+from sourceseek.report.figsave import save_figure
+from sourceseek.report.sections import script_arguments
+from sourceseek.studies.fan import analyze_fan, fan_functions
+from sourceseek.studies.lab import (
     EXPERIMENT_OMEGA0,
     Region,
     controllers,
@@ -61,8 +64,9 @@ REPORT_SECTION = {"id": "lab_montecarlo", "title": "The sensors and the lab, sim
                   "order": 50}
 
 #: Illustrative actuator limits for the saturated variants: the paper gives none, but
-#: states that the wheels could not realize a dither above 2 rad/s (Sec. VI.B).
-LIMITS = {"u_max": 0.5, "omega_max": 2.0}
+#: states that the wheels could not realize a dither above 2 rad/s ([1] Sec. VI.B,
+#: :data:`sourceseek.core.params.NEXUS_DITHER_LIMIT`): |omega| is clamped there.
+LIMITS = {"u_max": 0.5, "omega_max": NEXUS_DITHER_LIMIT}
 
 #: Numbers quoted from the paper, for comparison (not results).
 PAPER = {"sensitivity_kohm": 5.0, "calibration_gain": SENSOR_CALIBRATION.gain,
@@ -199,19 +203,21 @@ def run(*, quick: bool = False, out: str | Path = "lab_out", seed: int = 2026) -
     region = Region()
     base = SensorConfig()
     res: dict = {"setting": {"runs": runs, "seed": seed, "T_gradient": T_g, "T_esc": T_e,
-                             "region": region.describe(), "sensors": base.as_dict(),
-                             "esc_sensors": [1, 2], "limits": LIMITS, "settling_fraction": 0.2,
+                             "region": region.describe(), "sensors": base.to_dict(),
+                             "esc_sensors": [1, 2], "limits": LIMITS,
+                             "settling_fraction": TS_FRACTION,
                              "significance": 0.05,
                              "params_gradient": dict(get_parameter_set("grad_experiment").values),
                              "params_esc": {k: v for k, v in get_parameter_set(
                                  "esc_experiment").values.items() if k != "omega0"}},
                  "paper": PAPER}
-    res["findings"] = sensor_findings(base)
+    res["findings"] = sensor_findings(base).to_dict()
     res["estimate"] = estimate_vs_true_gradient(120 if quick else 400)
     res["deadlock"] = deadlock()
     # calibration loop figure
     loop = base.calibration_loop()
-    fig, ax = plt.subplots(figsize=(4.6, 3.6))
+    fig = Figure(figsize=(4.6, 3.6))
+    ax = fig.subplots()
     ax.plot(loop["rho_up"], loop["q"], color="tab:orange", label="increasing flow")
     ax.plot(loop["rho_down"], loop["q"], color="tab:purple", label="decreasing flow")
     ax.plot(loop["rho_avg"], loop["q"], color="tab:blue", label="average (calibration curve)")
@@ -221,7 +227,7 @@ def run(*, quick: bool = False, out: str | Path = "lab_out", seed: int = 2026) -
     ax.set_ylabel("wind speed [m/s]")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    figs = save_files(fig, out, "lab_calibration")
+    figs = save_figure(fig, out, "lab_calibration")
     # gradient law: the readings of the estimate, ideal and realistic chains
     no_lim: dict = {}
     variants = ([("realistic", "against", "abs", no_lim), ("ideal", "against", "abs", no_lim),
@@ -264,258 +270,45 @@ def run(*, quick: bool = False, out: str | Path = "lab_out", seed: int = 2026) -
     res["esc_runs"] = [{"omega0": r["omega0"], "Ts": r["Ts"],
                         "final_distance": r["final_distance"]} for r in main_mc.runs.values()]
     fig = figure_boxplots(main_mc)
-    figs += save_files(fig, out, "lab_boxplot")
+    figs += save_figure(fig, out, "lab_boxplot")
     fig = figure_trajectories(main_mc, max_runs=4)
-    figs += save_files(fig, out, "lab_trajectories")
+    figs += save_figure(fig, out, "lab_trajectories")
     res["figures"] = figs
     return res
 
 
-def _change_word(j_intervals, s_intervals) -> str:
-    """'enlarges', 'shrinks' or 'moves': the reading's concave region against J's (by length)."""
-    lj = sum(hi - lo for lo, hi in j_intervals)
-    ls = sum(hi - lo for lo, hi in s_intervals)
-    return "enlarges" if ls > lj else "shrinks" if ls < lj else "moves"
+def _total_length(intervals) -> float:
+    """The summed length of intervals ``(lo, hi)`` [m]."""
+    return sum(hi - lo for lo, hi in intervals)
 
 
 def report_section(ctx):
     """The sensors-and-lab section of the report."""
     from sourceseek.report.build import Section
-    from sourceseek.report.document import Bullets, Code, Figure, Num, Para, Table
+    from sourceseek.report.templates import render_template
 
     sec = Section(REPORT_SECTION["id"], REPORT_SECTION["title"], REPORT_SECTION["order"])
     res = run(quick=ctx.quick, out=ctx.figures_dir)
     sec.results = {k: v for k, v in res.items() if k != "figures"}
-    key = REPORT_SECTION["id"]
-    st, f = res["setting"], res["findings"]
-    cal, ext, con = f["calibration"], f["extremum"], f["concavity"]
-    hd, dj, hp = f["heading"], f["dirty_derivative"], f["hysteresis_pass"]
-    sens = st["sensors"]
-
-    def N(path, value, fmt=".3g", unit=""):  # noqa: N802
-        if value is None:
-            return "n/a"
-        return Num(f"{key}.{path}", value, fmt, unit)
-
-    def ivals(name, lst):
-        parts = []
-        for i, (a, b) in enumerate(lst):
-            parts += [" and" if i else "", " [",
-                      N(f"findings.concavity.{name}.{i}.0", a, ".4g"), ", ",
-                      N(f"findings.concavity.{name}.{i}.1", b, ".4g"), "] m"]
-        return parts or [" no interval"]
-
-    def ptext(path, values):
-        out = []
-        for i, (name, val) in enumerate(values.items()):
-            out += [", " if i else "", f"{name} = ", N(f"{path}.{name}", val, "g")]
-        return out
-
-    not_moved = ext["same_count"] and ext["max_shift_m"] <= ext["grid_step_m"]
-    peak_kept = all(abs(p["peak_at_m"] - p["ridge_m"]) <= p["path_step_m"] for p in hp.values())
-    sec.blocks += [
-        Para(["The chain of ", Code("sourceseek.numeric.sensors"),
-               " per sensor: flow component along "
-              "its axis (the lee sensor sees a fraction ",
-              N("setting.sensors.shielding", sens["shielding"], "g"),
-              " of it, an assumption: without it the argmax pairing has nothing to choose), "
-              "turbulence noise of ", N("setting.sensors.turbulence", sens["turbulence"], ".0%"),
-              " of the wind speed and vibration noise ",
-              N("setting.sensors.vibration", sens["vibration"], "g"),
-              " m/s per m/s of robot speed; a Prandtl-Ishlinskii operator (largest branch "
-              "gap ", N("findings.calibration.play_max_gap_ms", cal["play_max_gap_ms"], "g",
-                        "m/s"), " in input) and the saturation tanh(q/q_s), q_s = ",
-              N("setting.sensors.q_s", sens["q_s"], "g", "m/s"),
-              "; a quarter bridge and a ", N("setting.sensors.bits", sens["bits"], "d"),
-              "-bit ADC (one code = ", N("setting.sensors.lsb_reading", sens["lsb_reading"],
-                                         ".3g", "m/s"),
-              " of S); the linear calibration S = ",
-              N("paper.calibration_gain", PAPER["calibration_gain"], ".2f"), " dR/R0. Its "
-              "saturation rho_max = ", N("findings.calibration.rho_max", cal["rho_max"], ".4g"),
-              " is computed so that the line through the averaged calibration loop is the "
-              "paper's. The model's sensitivity at ",
-              N("findings.calibration.sensitivity_at_ms", cal["sensitivity_at_ms"], "g", "m/s"),
-              " is ",
-              N("findings.calibration.sensitivity_1ms_kohm", cal["sensitivity_1ms_kohm"],
-                ".3g", "kOhm/(m/s)"), "; the paper's linear calibration means ",
-              N("findings.calibration.sensitivity_linear_kohm",
-                cal["sensitivity_linear_kohm"], ".3g", "kOhm/(m/s)"),
-              " (R0/gain), against the ~", N("paper.sensitivity_kohm",
-                                              PAPER["sensitivity_kohm"], "g", "kOhm/(m/s)"),
-              " the paper states for its sensors."]),
-        Figure("figures/lab_calibration", caption=[
-            f"The model sensor's calibration loop 0-{sens['calibration_span']:g}-0 m/s "
-            "(play thresholds ",
-            ", ".join(f"{x:g}" for x in sens["play"]["thresholds"]),
-            " m/s, equal weights, q_s = ", f"{sens['q_s']:g}", " m/s), its average and the "
-            f"paper's line S = {sens['calibration']['gain']:.2f} dR/R0. Made by "
-            "analysis/lab_montecarlo.py."]),
-        Para(["Claim (Sec. IV, VI.A): the monotone response and the linear fit 'do not alter "
-              "the extremum point' nor 'the concave property'. The steady reading S(v(d)) has ",
-              "the same number of" if ext["same_count"] else "a different number of",
-              " critical circles as v, at most ", N("findings.extremum.max_shift_m",
-                                                    ext["max_shift_m"], ".2g", "m"),
-              " apart (grid step ", N("findings.extremum.grid_step_m", ext["grid_step_m"],
-                                      ".2g", "m"), "): the extremum ",
-              "is not moved (claim holds)" if not_moved else "is moved (claim fails)",
-              ". Concavity (both Hessian eigenvalues f'' and f'/d negative, on d from ",
-              N("findings.concavity.range_m.0", con["range_m"][0], ".3g"), " to ",
-              N("findings.concavity.range_m.1", con["range_m"][1], ".4g"),
-              " m): J = v is concave on", *ivals("J_concave", con["J_concave"]),
-              ", the reading on", *ivals("S_concave", con["S_concave"]), "; they differ on ",
-              N("findings.concavity.differ_m", con["differ_m"], ".3g", "m"), " of radius: ",
-              ("the claim fails, the saturating response " + _change_word(
-                  con["J_concave"], con["S_concave"]) + " the concave region")
-              if con["differ_m"] > 0 else "the claim holds",
-              ". J is " + ("" if con["J_concave_everywhere"] else "not ") +
-              "concave on the whole range, so Proposition 1's concavity hypothesis "
-              + ("holds" if con["J_concave_everywhere"] else "fails") + " for the lab field."]),
-        Para(["eq:Sr takes S_r from the two projections as if the response were linear. With "
-              "the saturating response, S_r at the ridge varies by ",
-              N("findings.heading.ridge.spread", hd["ridge"]["spread"], ".1%"),
-              " with the wind's angle to the robot, and the normalized direction errs by up to ",
-              N("findings.heading.ridge.max_direction_error_deg",
-                hd["ridge"]["max_direction_error_deg"], ".3g", "deg"), " (at d = ",
-              N("findings.heading.at_2_5m.d", hd["at_2_5m"]["d"], "g", "m"), ": ",
-              N("findings.heading.at_2_5m.spread", hd["at_2_5m"]["spread"], ".1%"), " and ",
-              N("findings.heading.at_2_5m.max_direction_error_deg",
-                hd["at_2_5m"]["max_direction_error_deg"], ".3g", "deg"), "). Hysteresis ",
-              "does not move" if peak_kept else "moves",
-              " the peak of S_r on a radial pass through the ridge (outward: ",
-              N("findings.hysteresis_pass.outward.peak_at_m", hp["outward"]["peak_at_m"],
-                ".4f", "m"), ", inward: ",
-              N("findings.hysteresis_pass.inward.peak_at_m", hp["inward"]["peak_at_m"],
-                ".4f", "m"), ", path step ",
-              N("findings.hysteresis_pass.outward.path_step_m", hp["outward"]["path_step_m"],
-                ".2g", "m"), ")."]),
-        Para(["The dirty derivative. One ADC code changes Delta J by ",
-              N("findings.dirty_derivative.delta_j_per_lsb", dj["delta_j_per_lsb"], ".3g"),
-              " (m/s)/m at ", N("findings.dirty_derivative.speed_ms", dj["speed_ms"], "g",
-                                "m/s"), " and a ",
-              N("setting.sensors.sample_period", sens["sample_period"], "g", "s"),
-              " clock, against |grad J| = ", N("findings.dirty_derivative.grad_at_2_5m",
-                                                dj["grad_at_2_5m"], ".3g"), " at ",
-              N("findings.dirty_derivative.grad_at_d", dj["grad_at_d"], "g", "m"),
-              ". Sampled at that clock with k2 = ", N("findings.dirty_derivative.k2", dj["k2"],
-                                                      "g"),
-              ", the heading loop of the law (true gradient) is unstable where |grad J| > ",
-              N("findings.dirty_derivative.heading_gain_bound", dj["heading_gain_bound"],
-                ".3g"), ", i.e. for d < ",
-              N("findings.dirty_derivative.heading_unstable_below_m",
-                dj["heading_unstable_below_m"], ".3g", "m"), ". Released at rest with "
-              "Delta J(t_0) = 0 (the formula gives 0/0), the robot's largest displacement in ",
-              N("deadlock.T", res["deadlock"]["T"], "g", "s"), " is ",
-              N("deadlock.ideal", res["deadlock"]["ideal"], ".3g", "m"),
-              " (ideal sensors) and ", N("deadlock.noisy", res["deadlock"]["noisy"], ".3g", "m"),
-              " (noisy)",
-              ": it never starts" if max(res["deadlock"]["ideal"], res["deadlock"]["noisy"]) == 0
-              else "",
-              "; the runs below start with Delta J(t_0) = ",
-              N("setting.sensors.delta_j_init", sens["delta_j_init"], "g"), "."]),
-    ]
-    e_i, e_r = res["estimate"]["ideal"], res["estimate"]["realistic"]
-    exact = (e_i["cos_min_outside_ring"] > 1 - 1e-9
-             and (e_i["cos_max_in_ring"] is None or e_i["cos_max_in_ring"] < -1 + 1e-9))
-    sec.blocks.append(Para([
-        "The estimate against the true gradient (", N("estimate.ideal.n", e_i["n"], "d"),
-        " random poses on ", N("estimate.ideal.d_range.0", e_i["d_range"][0], "g"),
-        " m <= d <= ", N("estimate.ideal.d_range.1", e_i["d_range"][1], "g"), " m, one step of ",
-        N("estimate.ideal.step_m", e_i["step_m"], "g", "m"),
-        ", noise off). Ideal chain: the cosine between estimate and grad J is at least ",
-        N("estimate.ideal.cos_min_outside_ring", e_i["cos_min_outside_ring"], ".9f"),
-        " outside the ring between valley and ridge and at most ",
-        N("estimate.ideal.cos_max_in_ring", e_i["cos_max_in_ring"], ".9f"),
-        " inside it (", N("estimate.ideal.n_in_ring", e_i["n_in_ring"], "d"), " poses)",
-        ": the estimate is grad J's direction outside the ring and the opposite inside"
-        if exact else ": the estimate is NOT exactly along +-grad J", ". With hysteresis, "
-        "saturation and the ADC the direction errs outside the ring by up to ",
-        N("estimate.realistic.max_angle_error_outside_deg",
-          e_r["max_angle_error_outside_deg"], ".3g", "deg"), ", and in ",
-        N("estimate.realistic.n_zero_estimate", e_r["n_zero_estimate"], "d"), " of the ",
-        N("estimate.realistic.n", e_r["n"], "d"), " poses the estimate is exactly zero: over "
-        "so short a step the hysteresis passes only a fraction of the change of the flow (its "
-        "identity play), the ADC rounds that away, S_r does not change and Delta J = 0."]))
-    rows = []
-    for k, g in res["gradient"].items():
-        rows.append([k, N(f"gradient.{k}.reached_fan", g["reached_fan"], "d"),
-                     N(f"gradient.{k}.Ts_defined", g["Ts_defined"], "d"),
-                     N(f"gradient.{k}.Ts_median", g["Ts_median"], ".3g"),
-                     N(f"gradient.{k}.final_median", g["final_median"], ".3g"),
-                     N(f"gradient.{k}.speed_max_median", g["speed_max_median"], ".3g"),
-                     N(f"gradient.{k}.estimate_ascends_fraction",
-                       g["estimate_ascends_fraction"], ".1%")])
-    lim = st["limits"]
-    sec.blocks += [
-        Para(["Projected gradient law (", *ptext("setting.params_gradient",
-                                                  st["params_gradient"]),
-              "; Sec. VI.B) on the four-sensor "
-              "estimate, ", N("setting.runs", st["runs"], "d"), " runs per variant, horizon ",
-              N("setting.T_gradient", st["T_gradient"], "g", "s"), ", seed ",
-              N("setting.seed", st["seed"], "d"), ", initial positions ", st["region"],
-              ". Variants: chain / sign relation / magnitude of Delta J; '/limits' adds the "
-              "illustrative actuator limits |u| <= ", N("setting.limits.u_max", lim["u_max"],
-                                                       "g", "m/s"), ", |omega| <= ",
-              N("setting.limits.omega_max", lim["omega_max"], "g", "rad/s"),
-              " (the law as printed has none). A run stops when it reaches d_min (the fan) "
-              "or the zero of the fit."]),
-        Table(["variant", "reached fan", "T_s defined", "median T_s [s]",
-               "median final d [m]", "median max speed [m/s]",
-               "samples with estimate . grad J > 0"], rows),
-    ]
-    erows = []
-    for k, e in res["esc"].items():
-        for i, s in enumerate(e["per_omega0"]):
-            pre = f"esc.{k}.per_omega0.{i}"
-            erows.append([k, N(f"{pre}.omega0", s["omega0"], "g"),
-                          N(f"{pre}.Ts_defined", s["Ts_defined"], "d"),
-                          N(f"{pre}.Ts_median", s["Ts_median"], ".3g"),
-                          N(f"{pre}.final_median", s["final_median"], ".3g"),
-                          N(f"{pre}.reached_fan", s["reached_fan"], "d"),
-                          N(f"{pre}.speed_max_median", s["speed_max_median"], ".3g")])
-    verdicts = []
-    for k, e in res["esc"].items():
-        rho, p = e["spearman_Ts_omega0"]["rho"], e["spearman_Ts_omega0"]["p"]
-        if not math.isfinite(rho) or p >= st["significance"]:
-            verdict = "no significant trend at the chosen level"
-        elif rho > 0:
-            verdict = "higher omega0 is slower, as the paper says"
-        else:
-            verdict = "higher omega0 is faster, the opposite of the paper's statement"
-        verdicts.append([k, ": Spearman correlation of T_s with omega0 ",
-                         N(f"esc.{k}.spearman_Ts_omega0.rho", rho, ".2f"), " (p = ",
-                         N(f"esc.{k}.spearman_Ts_omega0.p", p, ".2g"), "): ", verdict])
-    first = next(iter(res["esc"]))
-    sec.blocks += [
-        Para(["ESC law (", *ptext("setting.params_esc", st["params_esc"]), "; Sec. VI.B) on the "
-              "magnitude from sensors 1 and 2 only, ", N("setting.runs", st["runs"], "d"),
-              " runs per omega0 from the same initial poses, horizon ",
-              N("setting.T_esc", st["T_esc"], "g", "s"), ". Variants: chain / dither amplitude "
-              "reading / washout start (/limits as above). T_s undefined (never within ",
-              N("setting.settling_fraction", st["settling_fraction"], ".0%"),
-              " of d0) counts as slowest in the rank correlation, tested at the ",
-              N("setting.significance", st["significance"], ".0%"), " level."]),
-        Table(["variant", "omega0", "T_s defined", "median T_s [s]", "median final d [m]",
-               "reached fan", "median max speed [m/s]"], erows),
-        Bullets(verdicts),
-        Figure("figures/lab_boxplot", caption=[
-            "T_s and final distance per omega0, ESC law on two sensors (", first, ", reading ",
-            ", ".join(f"{a}={b}" for a, b in res["esc"][first]["reading"].items()),
-            f"), {st['runs']} runs per omega0, seed {st['seed']}, initial positions ",
-            st["region"], ". Cf. the paper's Fig. box_exp. Made by analysis/lab_montecarlo.py."]),
-        Figure("figures/lab_trajectories", caption=[
-            "Paths of the first runs of the same study over the speed map (dashed: ridge, "
-            "white; valley, grey). Made by analysis/lab_montecarlo.py."], width="1.0"),
-    ]
+    f = res["findings"]
+    hp = f["hysteresis_pass"]
+    e_i = res["estimate"]["ideal"]
+    sec.blocks += render_template("lab_montecarlo", {
+        "st": res["setting"], "findings": f, "deadlock": res["deadlock"],
+        "gradient": res["gradient"], "esc": res["esc"],
+        "concave_length_J": _total_length(f["concavity"]["J_concave"]),
+        "concave_length_S": _total_length(f["concavity"]["S_concave"]),
+        "peak_kept": all(abs(p["peak_at_m"] - p["ridge_m"]) <= p["path_step_m"]
+                         for p in hp.values()),
+        "estimate_exact": (e_i["cos_min_outside_ring"] > 1 - 1e-9
+                           and (e_i["cos_max_in_ring"] is None
+                                or e_i["cos_max_in_ring"] < -1 + 1e-9))}, section=sec)
     return sec
 
 
 def main(argv: list[str] | None = None) -> int:
     """Command line: ``python analysis/lab_montecarlo.py [--quick] [--out DIR] [--seed S]``."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--quick", action="store_true", help="reduced run")
-    p.add_argument("--out", default="lab_out", help="output folder")
-    p.add_argument("--seed", type=int, default=2026, help="seed")
-    a = p.parse_args(argv)
+    a = script_arguments(__doc__, argv, out="lab_out", seed=2026)
     res = run(quick=a.quick, out=a.out, seed=a.seed)
     Path(a.out, "lab_montecarlo.json").write_text(json.dumps(res, indent=2, default=float) + "\n")
     print(json.dumps({"gradient": res["gradient"], "esc": {k: v["spearman_Ts_omega0"]

@@ -16,12 +16,13 @@ References
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
+from sourceseek.core.params import TS_FRACTION
 from sourceseek.report.figures import figure_module
+from sourceseek.report.sections import script_arguments
 from sourceseek.studies import sec5 as R
 
 REPORT_SECTION = {"id": "reproduced_figures",
@@ -49,10 +50,10 @@ def run(*, quick: bool = False, out: Path | None = None) -> dict:
         res = figure_module(spec.name).run(quick=quick, out=out)
         figures[spec.name] = res["results"]
         files += res["files"]
-    return {"figures": figures, "files": files, "sizes": R.study_sizes(quick).as_dict(),
-            "distributions": {k: d.as_dict() for k, d in R.IC_DISTRIBUTIONS.items()},
+    return {"figures": figures, "files": files, "sizes": R.study_sizes(quick).to_dict(),
+            "distributions": {k: d.to_dict() for k, d in R.IC_DISTRIBUTIONS.items()},
             "tolerances": {"rtol": R.STUDY_RTOL, "atol": R.STUDY_ATOL},
-            "ts_fraction": R.TS_FRACTION, "ts_percent": 100 * R.TS_FRACTION}
+            "ts_fraction": TS_FRACTION, "ts_percent": 100 * TS_FRACTION}
 
 
 def report_section(ctx):
@@ -104,10 +105,8 @@ def report_section(ctx):
 
 def main(argv: list[str] | None = None) -> int:
     """Regenerate every figure from the command line."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="reduced runs")
-    ap.add_argument("--out", default="figures", metavar="DIR", help="folder for the figures")
-    args = ap.parse_args(argv)
+    args = script_arguments(__doc__, argv, out="figures", quick="reduced runs",
+                            out_help="folder for the figures")
     res = run(quick=args.quick, out=Path(args.out))
     print(json.dumps({k: v for k, v in res.items() if k != "files"}, indent=1))
     return 0

@@ -17,7 +17,6 @@ References
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 from pathlib import Path
@@ -25,17 +24,19 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
-from sourceseek.core.params import PARAMETER_SETS
+from sourceseek.core.params import NEXUS_WHEEL_LOOP_PERIOD, PARAMETER_SETS
+from sourceseek.report.figsave import save_figure
+from sourceseek.report.sections import script_arguments
 from sourceseek.studies import drive as D
 from sourceseek.symbolic import model
 from sourceseek.symbolic import symbols as S
 
-#: Sample time of the discretization table [s]: the Nexus wheel loop's.
-SAMPLE_TIME = 0.05
-
 
 def _orders(h: float, omega0: float, Ts: np.ndarray) -> dict[str, object]:
-    tustin, zoh, zoh_gain, tustin_gain = [], [], [], []
+    tustin: list[float] = []
+    zoh: list[float] = []
+    zoh_gain: list[float] = []
+    tustin_gain: list[float] = []
     Hc = complex(D.washout_tf(h)(1j * omega0))
     for T in Ts:
         tustin.append(abs(D.discrete_phase_error(h, omega0, T, "tustin")))
@@ -73,7 +74,8 @@ def run(*, quick: bool = False, out: str | Path | None = None) -> dict:
         exp(-h t)), ``orders`` (fitted error orders), ``bode`` (per h).
     """
     hs = sorted({ps["h"] for ps in PARAMETER_SETS.values() if ps.law == "esc"})
-    table = D.washout_table(SAMPLE_TIME)
+    # the discretization table at the Nexus wheel loop's sample time ([1] Sec. VI.A robot)
+    table = D.washout_table(NEXUS_WHEEL_LOOP_PERIOD)
     om = np.logspace(-3, 3, 61)
     ss_check, step = {}, {}
     for h in hs:
@@ -93,32 +95,26 @@ def run(*, quick: bool = False, out: str | Path | None = None) -> dict:
     Ts = np.logspace(-4, -2, 5 if quick else 9)
     orders = [_orders(3.0, 10.0, Ts), _orders(0.5, 1.5, Ts)]
     bode = {f"{h:g}": {k: v.tolist() for k, v in D.washout_bode(h).items()} for h in hs}
-    res = {"sample_time": SAMPLE_TIME, "table": table, "state_space": ss_check, "step": step,
-           "orders": orders, "bode": bode}
+    res = {"sample_time": NEXUS_WHEEL_LOOP_PERIOD, "table": table, "state_space": ss_check,
+           "step": step, "orders": orders, "bode": bode}
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         (out / "washout_filter.json").write_text(json.dumps(res, indent=1) + "\n")
-        figure_bode(res, out / "washout_bode")
+        save_figure(figure_bode(res), out, "washout_bode")
     return res
 
 
-def figure_bode(res: dict, stem: str | Path) -> None:
+def figure_bode(res: dict):
     """Bode plot of s/(s+h) for each h of the paper, with each setting's omega0 marked.
 
-    Parameters
-    ----------
-    res : dict
-        From :func:`run`.
-    stem : path-like
-        Output path without extension (``.png`` and ``.pdf`` are written).
+    `res` is the result of :func:`run`; returns a :class:`matplotlib.figure.Figure`
+    (saved as ``washout_bode`` by :func:`run` and by the drive section).
     """
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(6.4, 5.2), sharex=True)
+    fig = Figure(figsize=(6.4, 5.2))
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
     for h, b in res["bode"].items():
         (line,) = ax1.semilogx(b["omega"], b["gain_db"], label=f"h = {h} rad/s")
         ax2.semilogx(b["omega"], b["phase_deg"], color=line.get_color())
@@ -134,17 +130,12 @@ def figure_bode(res: dict, stem: str | Path) -> None:
     ax1.legend(loc="lower right", fontsize=8)
     ax1.set_title("washout s/(s+h); dots: the paper's omega0")
     fig.tight_layout()
-    for ext in ("png", "pdf"):
-        fig.savefig(f"{stem}.{ext}", dpi=150)
-    plt.close(fig)
+    return fig
 
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="reduced run")
-    ap.add_argument("--out", default="washout_filter_out", help="output folder")
-    a = ap.parse_args(argv)
+    a = script_arguments(__doc__, argv, out="washout_filter_out")
     res = run(quick=a.quick, out=a.out)
     for o in res["orders"]:
         print(f"h = {o['h']:g}, omega0 = {o['omega0']:g}: orders tustin phase "

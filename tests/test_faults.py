@@ -1,0 +1,198 @@
+"""Faults, round two (issue 18): the top-level guard, environment variables, full disks,
+closed pipes and leftovers.
+
+Each case gives its stated outcome: an exit status, one line on standard error that
+names the problem, and nothing left behind.
+"""
+
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+from sourceseek import cli
+from sourceseek.core.env import VARIABLES, env_value, validate_environment
+from sourceseek.core.errors import ParameterError
+from sourceseek.core.paths import owned_name, remove_stale
+
+
+def run_cli(*args, env=None, stdout=subprocess.PIPE, cwd=None):
+    p = subprocess.run([sys.executable, "-m", "sourceseek.cli", *args], stdout=stdout,
+                       stderr=subprocess.PIPE, text=True, timeout=300, cwd=cwd,
+                       env={**os.environ, **(env or {})})
+    return p.returncode, p.stdout, p.stderr
+
+
+SIM = ("simulate", "--law", "gradient", "--ic", "1", "1", "0", "--T", "1")
+
+
+@pytest.mark.parametrize("name, value, fragment", [
+    ("SOURCESEEK_SYMBOLIC_TIMEOUT", "abc", "not a number"),
+    ("SOURCESEEK_SYMBOLIC_TIMEOUT", "-3", "positive"),
+    ("SOURCESEEK_SYMBOLIC_TIMEOUT", "inf", "positive"),
+    ("SOURCESEEK_THREADS", "two", "positive integer"),
+    ("SOURCESEEK_THREADS", "0", "positive integer"),
+    ("SOURCESEEK_DEBUG", "yes", "0 or 1"),
+    ("SOURCESEEK_CC", "gcc -O3", "one word"),
+])
+def test_bad_environment_variables_are_refused(name, value, fragment, tmp_path):
+    code, out, err = run_cli(*SIM, env={name: value}, cwd=tmp_path)
+    assert code == 2, err
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and name in lines[0] and fragment in lines[0], err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cache_variable_naming_a_file_is_refused(tmp_path):
+    (tmp_path / "f").write_text("x")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("SOURCESEEK_CACHE", str(tmp_path / "f"))
+        with pytest.raises(ParameterError, match="not a folder"):
+            validate_environment()
+
+
+def test_every_variable_is_documented_and_empty_means_default(monkeypatch):
+    import sourceseek.core.env as E
+
+    for name in VARIABLES:
+        assert name in E.__doc__, name
+        monkeypatch.setenv(name, "")
+        assert env_value(name, "default") == "default"
+
+
+def test_unexpected_exception_is_one_line_with_a_hint(monkeypatch, capsys):
+    import sourceseek.cli.simulate as verb
+
+    def boom(args):
+        raise RuntimeError("something the code did not foresee\nsecond line")
+
+    monkeypatch.setattr(verb, "run", boom)
+    monkeypatch.delenv("SOURCESEEK_DEBUG", raising=False)
+    assert cli.main(list(SIM)) == cli.EXIT_INTERNAL
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "RuntimeError: something the code did not foresee" in err[0]
+    assert "SOURCESEEK_DEBUG=1" in err[0]
+    monkeypatch.setenv("SOURCESEEK_DEBUG", "1")
+    with pytest.raises(RuntimeError):
+        cli.main(list(SIM))
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="no /dev/full on this system")
+def test_full_disk_on_standard_output():
+    with open("/dev/full", "w") as full:
+        code, _, err = run_cli(*SIM, "--json", stdout=full)
+    assert code == 1
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "no space left" in lines[0], err
+    assert "Traceback" not in err and "Exception ignored" not in err
+
+
+def test_closed_pipe_is_quiet():
+    p = subprocess.Popen([sys.executable, "-m", "sourceseek.cli", *SIM, "--json",
+                          "--samples", "200000"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE)
+    p.stdout.read(10)
+    p.stdout.close()  # the reader goes away, as `| head -c 10` does
+    err = p.stderr.read().decode()
+    code = p.wait(timeout=300)
+    assert code in (0, cli.EXIT_BROKEN_PIPE), err
+    assert "Traceback" not in err and "Exception ignored" not in err
+
+
+def test_stale_temporary_folders_are_removed_and_live_ones_kept(tmp_path):
+    prefix = ".rep.tmp-"
+    dead = tmp_path / f"{prefix}999999999-dead"  # no such process
+    dead.mkdir()
+    live = tmp_path / owned_name(prefix)  # this process: alive
+    live.mkdir()
+    old = tmp_path / owned_name(prefix)
+    old.mkdir()
+    os.utime(old, (time.time() - 2 * 86400, time.time() - 2 * 86400))
+    other = tmp_path / "important"  # not ours: never touched
+    other.mkdir()
+    removed = remove_stale(tmp_path, prefix)
+    assert sorted(removed) == sorted([dead, old])
+    assert live.is_dir() and other.is_dir() and not dead.exists() and not old.exists()
+
+
+def test_a_killed_report_leaves_nothing_the_next_one_keeps(tmp_path):
+    leftover = tmp_path / ".rep.tmp-999999999-abcd"  # what SIGKILL left
+    leftover.mkdir()
+    (leftover / "report.md").write_text("half")
+    code, _, err = run_cli("report", "--quick", "--only", "prop1", "--no-pdf", "--out", "rep",
+                           cwd=tmp_path)
+    assert code == 0, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]
+
+
+def test_report_workers_die_with_their_parent(tmp_path):
+    """SIGKILL of the report process takes its worker processes with it."""
+    p = subprocess.Popen([sys.executable, "-m", "sourceseek.cli", "report", "--quick",
+                          "--fresh", "--no-pdf", "--only", "prop1", "prop2", "averaging",
+                          "fan_field", "--jobs", "2",
+                          "--out", str(tmp_path / "r")], stdout=subprocess.DEVNULL,
+                         stderr=subprocess.DEVNULL)
+    children: list[int] = []
+    deadline = time.time() + 60
+    while time.time() < deadline and len(children) < 2:
+        time.sleep(0.5)
+        out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(p.pid)], capture_output=True,
+                             text=True).stdout
+        children = [int(x) for x in out.split()]
+    p.kill()
+    p.wait(timeout=30)
+    assert children, "the report started no worker"
+    deadline = time.time() + 20
+    alive = children
+    while time.time() < deadline and alive:
+        time.sleep(0.2)
+        alive = [c for c in children if os.path.exists(f"/proc/{c}")
+                 and "Z" not in open(f"/proc/{c}/stat").read().split()[2]]
+    assert alive == [], f"workers {alive} outlived their parent"
+
+
+@pytest.mark.parametrize("verb", ["simulate", "check"])
+@pytest.mark.parametrize("field, fragment", [
+    ("log(-1)", "complex-valued"),
+    ("(-1)**0.5", "complex-valued"),
+    ("sqrt(-z1**2-1)", "complex-valued"),
+    ("exp(690)*exp(690)", "10^300"),
+    ("0x10*z1**2", "decimal"),
+])
+def test_fields_refused_at_parse_time(verb, field, fragment, tmp_path):
+    args = (("simulate", "--law", "gradient", "--ic", "1", "1", "0", "--T", "1")
+            if verb == "simulate" else ("check",))
+    code, out, err = run_cli(*args, "--field", field, cwd=tmp_path)
+    assert code == 2, err
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0], err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (("simulate", "--law", "gradient", "--set", "omega0=5", "--ic", "1", "1", "0"),
+     "no parameter 'omega0'"),
+    (("simulate", "--law", "esc", "--set", "c1=2", "--ic", "1", "1", "0"),
+     "has no parameter 'c1'"),
+    (("lab", "--law", "esc", "--sign-relation", "along"), "--law gradient only"),
+    (("lab", "--law", "esc", "--magnitude", "signed"), "--law gradient only"),
+    (("check", "--field", "quadratic", "--grid-points", "10"), "--method grid only"),
+    (("check", "--field", "quadratic", "--method", "grid", "--max-boxes", "10"),
+     "--method interval only"),
+    (("simulate", "--law", "gradient", "--ic", "1", "1", "0", "--plot", ""), "empty value"),
+    (("averaging", "--plot", ""), "empty value"),
+    (("lab", "--plot", ""), "empty value"),
+    (("drive", "--plot", ""), "empty value"),
+])
+def test_options_that_do_not_apply_are_refused(args, fragment, tmp_path):
+    code, out, err = run_cli(*args, cwd=tmp_path)
+    assert code == 2, err
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0], err
+    assert list(tmp_path.iterdir()) == []
