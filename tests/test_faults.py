@@ -196,3 +196,136 @@ def test_options_that_do_not_apply_are_refused(args, fragment, tmp_path):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and fragment in lines[0], err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("address, fragment", [
+    ("tls://127.0.0.1:8786", "tls:// protocol is not supported"),
+    ("ucx://127.0.0.1:8786", "ucx:// protocol is not supported"),
+    ("garbage", "not a scheduler address"),
+    ("tcp://127.0.0.1:70000", "not in 1..65535"),
+])
+def test_malformed_scheduler_addresses_are_bad_input(address, fragment, tmp_path):
+    code, out, err = run_cli("audit", "--quick", "--claim", "grad_small_k1_faster",
+                             "--scheduler", address, cwd=tmp_path)
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0], err
+
+
+def _listener(mode: str):
+    """A TCP listener on 127.0.0.1 that accepts and then never answers, or sends garbage."""
+    import socket
+    import threading
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(8)
+    held = []
+
+    def serve():
+        while True:
+            try:
+                c, _ = srv.accept()
+            except OSError:
+                return
+            held.append(c)
+            if mode == "garbage":
+                c.sendall(b"HTTP/1.1 200 OK\r\n\r\nnot dask at all" * 8)
+
+    threading.Thread(target=serve, daemon=True).start()
+    return srv
+
+
+@pytest.mark.parametrize("mode", ["silent", "garbage"])
+def test_a_listener_that_is_not_a_scheduler_is_given_up_on(mode, tmp_path):
+    from sourceseek.numeric.sweep import SchedulerError, connect
+
+    srv = _listener(mode)
+    try:
+        address = f"tcp://127.0.0.1:{srv.getsockname()[1]}"
+        t0 = time.perf_counter()
+        with pytest.raises(SchedulerError, match="did not answer as a Dask scheduler"):
+            connect(address, timeout=2.0)
+        assert time.perf_counter() - t0 < 10.0
+    finally:
+        srv.close()
+
+
+def test_the_command_gives_up_on_a_silent_listener_without_trailing_tracebacks(tmp_path):
+    srv = _listener("silent")
+    try:
+        address = f"tcp://127.0.0.1:{srv.getsockname()[1]}"
+        t0 = time.perf_counter()
+        code, _, err = run_cli("audit", "--quick", "--claim", "grad_small_k1_faster",
+                               "--scheduler", address, cwd=tmp_path)
+        assert time.perf_counter() - t0 < 30.0
+    finally:
+        srv.close()
+    assert code == 3, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and address in lines[0], err
+    assert "Traceback" not in err and "Exception ignored" not in err
+
+
+def test_a_scheduler_without_workers_is_one_line():
+    distributed = pytest.importorskip("distributed")
+    from sourceseek.numeric.sweep import SchedulerError, connect
+
+    with distributed.LocalCluster(n_workers=0, processes=False, protocol="tcp://",
+                                  host="127.0.0.1", dashboard_address=None) as lc:
+        t0 = time.perf_counter()
+        with pytest.raises(SchedulerError, match="has no worker"):
+            connect(lc.scheduler_address, timeout=2.0)
+        assert time.perf_counter() - t0 < 15.0
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (("simulate", "--law", "esc", "--ic", "-7", "6", "90", "--set", "omega0=1e5", "--T", "3500",
+      "--method", "rk4-fixed"), "beyond the limit"),
+    (("simulate", "--law", "esc", "--ic", "-7", "6", "90", "--set", "omega0=100", "--T", "3500",
+      "--method", "rk4", "--samples", "3501"), "cannot resolve the dither"),
+    (("simulate", "--law", "gradient", "--ic", "1", "1", "0", "--samples", "100000000"),
+     "GiB of results"),
+    (("simulate", "--law", "gradient", "--ic", "1", "1", "1e20"), "modulo 360"),
+])
+def test_sizes_are_bounded_before_work_starts(args, fragment, tmp_path):
+    t0 = time.perf_counter()
+    code, out, err = run_cli(*args, cwd=tmp_path)
+    assert time.perf_counter() - t0 < 30.0
+    assert code == 2, err
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0], err
+
+
+def test_fixed_step_result_far_from_the_truth_is_a_failure(tmp_path):
+    """rk4 at omega0 = 10 rad/s from (-7, 6, 90 deg), washout at rest: the adaptive methods
+    find an escape at t = 0.2956 s; the fixed step must not report a converged run."""
+    base = ("simulate", "--law", "esc", "--ic", "-7", "6", "90", "--set", "omega0=10",
+            "--T", "50", "--reading", "washout_init=rest", "--method", "rk4", "--json")
+    code, out, err = run_cli(*base, cwd=tmp_path)
+    assert code == 3, err
+    assert out == "" and "not accurate" in err and "--allow-inaccurate" in err
+    code, out, err = run_cli(*base, "--allow-inaccurate", cwd=tmp_path)
+    assert code == 0, err
+    import json
+
+    assert json.loads(out)["accuracy"]["status"] == "inaccurate"
+
+
+def test_a_healthy_run_raises_no_alarm(tmp_path):
+    code, out, err = run_cli("simulate", "--law", "esc", "--ic", "-7", "6", "90", "--reading",
+                             "washout_init=steady", "--json", cwd=tmp_path)
+    assert code == 0, err
+    assert err == ""
+    import json
+
+    acc = json.loads(out)["accuracy"]
+    assert acc["status"] == "ok" and acc["error_estimate_position_m"] < 1e-4
+
+
+def test_constant_field_warns(tmp_path):
+    code, _, err = run_cli("simulate", "--law", "gradient", "--field", "3", "--ic", "1", "1",
+                           "0", "--T", "1", cwd=tmp_path)
+    assert code == 0
+    assert "is constant" in err

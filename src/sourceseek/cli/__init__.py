@@ -117,6 +117,10 @@ def main(argv: list[str] | None = None) -> int:
     except SourceseekError as exc:
         msg = str(exc).replace("\n", " ")
         sys.stderr.write(f"sourceseek: error: {msg}\n")
+        if getattr(exc, "exit_immediately", False):  # no finalizer may print after the line
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(exc.exit_status)
         return exc.exit_status
     except KeyboardInterrupt:
         sys.stderr.write("sourceseek: interrupted\n")

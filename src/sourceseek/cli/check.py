@@ -1,18 +1,27 @@
 """Certify the hypotheses and the Lyapunov/LaSalle claims of the propositions for a field.
 
 Checks dV/dt <= 0 (Proposition 1 loop, every heading), the LaSalle step (only
-the maximizers can hold <grad J, v> = 0 for all time), a negative definite
-Hessian, radial unboundedness of -J, a unique critical point, and the
-quadratic form of Proposition 2 (eq:quadratic_J). ``--method interval``
-proves (``holds``) or refutes (``fails``, with a witness confirmed in
-256-bit interval arithmetic) or says ``undecided`` when its box budget runs
-out; ``--method grid`` only looks for counterexamples and never proves
-(``no_violation_found`` at best). The exit status is 0 whatever the verdicts,
-2 on bad input.
+the maximizers can hold <grad J, v> = 0 for all time), strict concavity (by
+its definition; "Hessian negative definite" is one sufficient test, also
+reported on its own as hessian_negative_definite), radial unboundedness of
+-J, a unique critical point, and the quadratic form of Proposition 2
+(eq:quadratic_J).
 
-Default region: [-5, 5] x [-5, 5]; for the fan field of Sec. VI the same box
-minus its inactive disk d < 0.5 m. Region endpoints given in decimal are
-rounded outward to binary floats, so the certified box contains the one given.
+Verdicts: holds = proved; fails = refuted by a witness that refutes the claim
+itself (exact, or confirmed in 256-bit interval arithmetic); undecided =
+neither, and the detail says what is missing; no_violation_found (--method
+grid) = no counterexample on a grid, evidence only, never a proof. Each
+check names the test that decided it.
+
+Scope: without --region each claim is answered as the propositions state
+it, over the whole plane (for the fan: its whole active area d >= 0.5 m) and
+every heading ("scope": "global"); the default box [-5, 5] x [-5, 5] is only
+the inner part of the proof, combined with exact algebra (polynomial fields)
+or a compactified proof outside the box (s = 1/|z|). With --region, or with
+--method grid, the verdicts are about that box only ("scope": "region") and
+are printed "holds on [box]". The exit status is 0 whatever the verdicts, 2
+on bad input. Region endpoints given in decimal are rounded outward to
+binary floats, so the certified box contains the one given.
 """
 
 from __future__ import annotations
@@ -29,7 +38,8 @@ DEFAULT_MAX_BOXES = 20000
 DEFAULT_GRID_POINTS = 101
 
 NAME = "check"
-HELP = "certify V-dot <= 0, the LaSalle conditions and the propositions' hypotheses for a field"
+HELP = ("certify V-dot <= 0, the LaSalle conditions and the propositions' hypotheses for a field "
+        "(over the whole plane unless --region is given)")
 ORDER = 30
 
 
@@ -56,8 +66,9 @@ def add_arguments(p):
                    help="a field of the paper (quadratic, quadratic_general, cubic_valley, "
                         "parabolic_valley, fan) or an expression in z1, z2")
     p.add_argument("--region", nargs=4, type=_decimal, metavar=("Z1MIN", "Z1MAX", "Z2MIN", "Z2MAX"),
-                   help="the box [m] (default -5 5 -5 5; the fan's disk d < 0.5 m is always "
-                        "excluded)")
+                   help="answer on this box only (scope region; the fan's disk d < 0.5 m is "
+                        "always excluded); without it every claim is answered over the whole "
+                        "plane (scope global)")
     p.add_argument("--method", choices=list(METHODS), default="interval",
                    help="interval (proves or refutes; default) or grid (only refutes)")
     p.add_argument("--max-boxes", type=positive_int, metavar="N",
@@ -101,12 +112,20 @@ def run(args) -> int:
         emit_json(d)
         return 0
     print(f"field {d['field']}: J = {d['expression']}")
-    print(f"region {res.region.describe()}, method {res.method}")
+    if res.scope == "global":
+        print(f"scope global: {d.get('scope_detail', 'the whole plane')}, every heading "
+              f"(inner box of the proof {res.region.describe()}), method {res.method}")
+    else:
+        print(f"scope region: {res.region.describe()} only, method {res.method}")
+    box = res.region.describe()
     checks = cast(dict[str, dict[str, Any]], d["checks"])  # CheckResult.to_dict() per claim
     for name, c in checks.items():
-        tag = "" if name in CLAIMS else "  (Prop. 2)"
+        tag = "" if name in CLAIMS else "  (Prop. 2)" if name in (
+            "quadratic_hypothesis", "averaged_vdot_nonpositive") else ""
         margin = "" if c["margin"] is None else f"  margin {c['margin']:.6g}"
-        print(f"  {c['status']:>18}  {name}{tag}{margin}")
+        status = c["status"] if c.get("scope") == "global" else f"{c['status']} on {box}"
+        test = f"  (test: {c['decided_by']})" if c.get("decided_by") not in (None, "none") else ""
+        print(f"  {status:>18}  {name}{tag}{margin}{test}")
         print(f"                      {c['detail']}")
         if c["witness"] is not None:
             w = c["witness"]

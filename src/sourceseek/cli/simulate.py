@@ -55,6 +55,10 @@ def add_arguments(p):
                    help=f"relative tolerance (default {DEFAULT_RTOL:g})")
     p.add_argument("--atol", type=positive_number, default=DEFAULT_ATOL,
                    help=f"absolute tolerance (default {DEFAULT_ATOL:g})")
+    p.add_argument("--allow-inaccurate", action="store_true",
+                   help="keep a fixed-step result (rk4, rk4-fixed) whose estimated error shows "
+                        "in the output (default: exit 3 with the estimate); the JSON's accuracy "
+                        "says so either way")
     p.add_argument("--no-error-estimate", dest="error_estimate", action="store_false",
                    help="skip the global error estimate (a second, tighter run)")
     out = p.add_mutually_exclusive_group()
@@ -67,7 +71,8 @@ def add_arguments(p):
 def run(args) -> int:
     """Run the simulation."""
     from sourceseek.api import resolve_setup
-    from sourceseek.numeric.simulate import integrate
+    from sourceseek.core.errors import IntegrationError
+    from sourceseek.numeric.simulate import FIXED_STEP_METHODS, integrate
 
     values, reading = model_options(args)
     if args.samples < 2:
@@ -91,12 +96,17 @@ def run(args) -> int:
                    warnings=setup.warnings, error_estimate=args.error_estimate)
     for w in tr.warnings:
         warn(w)
-    est = cast("float | None", tr.solver.get("error_estimate"))
-    if est is not None and est > 1.0:
-        pos = tr.solver.get("error_estimate_position_m")
-        warn(f"estimated global error {est:.3g} times the tolerance (rtol {args.rtol:g}, "
-             f"atol {args.atol:g}; position {pos:.2g} m): the tolerances bound each step, "
-             "not the accumulated error")
+    acc = tr.accuracy()
+    if acc["status"] == "inaccurate":  # warn only when the error shows in the output
+        est = cast("float | None", tr.solver.get("error_estimate"))
+        what = (f"estimated position error {acc['error_estimate_position_m']:.2g} m at an "
+                f"output scale of {acc['output_scale_m']:.3g} m"
+                + (f" ({est:.3g} times the tolerance)" if est is not None else ""))
+        if args.method in FIXED_STEP_METHODS and not args.allow_inaccurate:
+            raise IntegrationError(
+                f"--method {args.method}: the result is not accurate: {what}; rerun with "
+                "--method dop853, or pass --allow-inaccurate to keep it", cause="inaccurate")
+        warn(f"{what}: the tolerances bound each step, not the accumulated error")
     if args.plot:
         _plot(tr, args.plot, force=args.force)
     if args.json:

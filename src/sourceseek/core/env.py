@@ -15,6 +15,10 @@ variable                         meaning
 ``SOURCESEEK_CC``                the C compiler to use (a command)
 ``SOURCESEEK_SCHEDULER``         a Dask scheduler address for sweeps
 ``SOURCESEEK_DEBUG``             ``1``: show the traceback of an internal error
+``SOURCESEEK_MAX_STEPS``         integration steps one request may imply, a
+                                 positive integer (default 200000000)
+``SOURCESEEK_MAX_MEMORY_GB``     memory one request's results may take [GiB], a
+                                 positive number (default 2)
 ===============================  ===============================================
 
 References
@@ -40,7 +44,7 @@ def _positive_number(text: str) -> float:
     except ValueError:
         raise ValueError("not a number") from None
     if not math.isfinite(x) or x <= 0:
-        raise ValueError("must be a positive, finite number of seconds")
+        raise ValueError("must be a positive, finite number")
     return x
 
 
@@ -77,6 +81,8 @@ VARIABLES: dict[str, Callable[[str], object]] = {
     "SOURCESEEK_CC": _word,
     "SOURCESEEK_SCHEDULER": _word,
     "SOURCESEEK_DEBUG": _flag,
+    "SOURCESEEK_MAX_STEPS": _positive_int,
+    "SOURCESEEK_MAX_MEMORY_GB": _positive_number,
 }
 
 

@@ -62,6 +62,7 @@ import casadi as ca
 import numpy as np
 
 from sourceseek.core.errors import IntegrationError, ParameterError
+from sourceseek.core.limits import check_work
 from sourceseek.core.params import check_positive
 from sourceseek.numeric import integrators
 from sourceseek.numeric.cbuild import CompilerWarning, compiled_function, find_c_compiler
@@ -70,7 +71,10 @@ from sourceseek.numeric.integrators import BLOW_UP_BOUND, STATUS, status_code
 __all__ = [
     "DEFAULT_ATOL",
     "DEFAULT_RTOL",
+    "ACCURACY_RELATIVE",
     "ERROR_ESTIMATE_FACTOR",
+    "FIXED_STEP_METHODS",
+    "MAX_HEADING_DEG",
     "METHODS",
     "RK4_STEPS_PER_SAMPLE",
     "Batch",
@@ -87,10 +91,14 @@ __all__ = [
 METHODS = ("cvodes", "rk4", "dop853", "rk4-fixed")
 #: The methods that run on the integrator core (the others on CasADi's CVODES).
 _CORE_METHODS = ("dop853", "rk4-fixed", "rk4")
+#: The methods with a fixed step (no error control): an inaccurate result is a failure.
+FIXED_STEP_METHODS = ("rk4", "rk4-fixed")
 #: Steps per sample interval of the method ``rk4``.
 RK4_STEPS_PER_SAMPLE = 8
 #: The reference run of an error estimate uses tolerances this many times tighter.
 ERROR_ESTIMATE_FACTOR = 100.0
+#: An estimated position error matters when it exceeds this fraction of the output's scale.
+ACCURACY_RELATIVE = 1e-4
 
 DEFAULT_RTOL = 1e-8
 DEFAULT_ATOL = 1e-10
@@ -177,10 +185,43 @@ class Trajectory:
                 "field": self.field,
                 "ic": {"z1": self.ic[0], "z2": self.ic[1], "theta_deg": self.ic[2]},
                 "solver": dict(self.solver),
+                "accuracy": self.accuracy(),
                 "warnings": list(self.warnings),
             }
         )
         return out
+
+    def accuracy(self, *, relative: float = ACCURACY_RELATIVE) -> dict[str, object]:
+        """Whether the estimated global error matters at the scale of this output.
+
+        The global error estimate (a second run at tighter tolerances, or with twice
+        the steps for the fixed-step methods) is compared with the size of what is
+        shown: the position error matters when it exceeds `relative` times the
+        largest distance from the origin along the path (at least 1 m), i.e. when it
+        would show in the fourth significant digit of the positions.
+
+        Parameters
+        ----------
+        relative : float
+            The visible fraction (default :data:`ACCURACY_RELATIVE`).
+
+        Returns
+        -------
+        dict
+            ``status`` (``"ok"``, ``"inaccurate"`` or ``"not estimated"``),
+            ``error_estimate_position_m``, ``output_scale_m``, ``relative``,
+            ``method``.
+        """
+        pos = self.solver.get("error_estimate_position_m")
+        scale = max(1.0, float(np.nanmax(np.hypot(self.z1, self.z2)))
+                    if np.isfinite(self.z1).any() else 1.0)
+        if pos is None or not math.isfinite(float(pos)):
+            status = "not estimated" if pos is None else "inaccurate"
+        else:
+            status = "inaccurate" if float(pos) > relative * scale else "ok"
+        return {"status": status, "error_estimate_position_m": pos,
+                "output_scale_m": scale, "relative": relative,
+                "method": self.solver.get("method")}
 
 
 @contextlib.contextmanager
@@ -319,6 +360,7 @@ def integrate(
     p = compiled.parameter_vector(params)
     x0 = compiled.initial_state((ic3[0], ic3[1], math.radians(ic3[2])), p)
     tgrid = np.linspace(0.0, T, int(samples))
+    check_request_size(compiled, p[None, :], tgrid, method)
     notes = list(warnings)
     if method in _CORE_METHODS:
         out = _fast(compiled, x0[None, :], p[None, :], tgrid, method, rtol, atol, max_steps,
@@ -354,10 +396,20 @@ def integrate(
     )
 
 
+#: The largest initial heading accepted [deg]. Beyond it, the heading's conversion to
+#: radians loses the fraction of a turn that decides where the robot points (at 1e20
+#: degrees no digit of the angle modulo 360 is left); the user reduces it, exactly, first.
+MAX_HEADING_DEG = 1e6
+
+
 def _check_ic(ic: Sequence[float]) -> tuple[float, float, float]:
     ic3 = tuple(float(v) for v in ic)
     if len(ic3) != 3 or not all(math.isfinite(v) for v in ic3):
         raise ParameterError("the initial condition must be three finite numbers Z1 Z2 THETA_DEG")
+    if abs(ic3[2]) > MAX_HEADING_DEG:
+        raise ParameterError(f"initial heading {ic3[2]:g} deg: beyond +-{MAX_HEADING_DEG:g} deg "
+                             "it cannot be turned into radians without losing the heading; "
+                             "give it modulo 360")
     return ic3  # type: ignore[return-value]
 
 
@@ -647,6 +699,58 @@ def _cvodes_members(compiled, X0, P, tgrid, rtol, atol, max_steps, error_estimat
 
 #: Steps per dither period the fixed-step RK4 starts from (then doubled as needed).
 RK4_STEPS_PER_PERIOD = 32
+
+
+#: Steps per dither period below which a fixed step does not resolve the dither (4: the
+#: phase advances by at most a quarter turn per step).
+MIN_STEPS_PER_PERIOD = 4
+#: Steps per dither period an adaptive method takes at the least (a lower bound, for sizing).
+ADAPTIVE_STEPS_PER_PERIOD = 8
+
+
+def check_request_size(compiled, P: np.ndarray, tgrid: np.ndarray, method: str) -> None:
+    """Size a request before any work: its steps and its memory, against the budgets.
+
+    Parameters
+    ----------
+    compiled : CompiledLoop
+        The closed loop.
+    P : numpy.ndarray
+        Parameter vectors, shape (B, n_params).
+    tgrid : numpy.ndarray
+        Sample times, shape (N,).
+    method : str
+        A name of :data:`METHODS`.
+
+    Raises
+    ------
+    ParameterError
+        If the request implies more steps or memory than
+        :func:`sourceseek.core.limits.check_work` allows, or, for the fixed-step
+        ``rk4``, a step that does not resolve the dither (fewer than
+        :data:`MIN_STEPS_PER_PERIOD` steps per period).
+    """
+    B, N = P.shape[0], tgrid.shape[0]
+    T = float(tgrid[-1] - tgrid[0])
+    w = 0.0
+    if compiled.dither_frequency is not None:
+        w = max(abs(float(compiled.dither_frequency(P[b]))) for b in range(B))
+    periods = T * w / (2 * math.pi)
+    if method == "rk4":
+        h = T / ((N - 1) * RK4_STEPS_PER_SAMPLE)
+        if w > 0 and 2 * math.pi / (w * h) < MIN_STEPS_PER_PERIOD:
+            raise ParameterError(
+                f"--method rk4: the fixed step {h:.3g} s takes {2 * math.pi / (w * h):.2g} steps "
+                f"per dither period (omega0 = {w:g} rad/s), fewer than {MIN_STEPS_PER_PERIOD}: it "
+                "cannot resolve the dither; use more --samples, or --method dop853")
+        steps = B * (N - 1) * RK4_STEPS_PER_SAMPLE
+    elif method == "rk4-fixed":
+        steps = B * 3 * max(N - 1, periods * RK4_STEPS_PER_PERIOD)  # n, 2n: at least 3n
+    else:
+        steps = B * max(N - 1, periods * ADAPTIVE_STEPS_PER_PERIOD)
+    values = float(B) * N * (len(compiled.state_names) + 1)
+    check_work(f"{B} run(s) of {N} samples over {T:g} s with {method}"
+               + (f" at omega0 = {w:g} rad/s" if w else ""), steps=steps, values=values)
 #: Sample intervals per call of the compiled RK4 function.
 RK4_CHUNK = 64
 #: Most steps per sample interval the RK4 step doubling may reach.
@@ -1028,6 +1132,7 @@ def integrate_batch(
     B = ic.shape[0]
     X0 = initial_states(compiled, ic, P)
     tgrid = np.linspace(0.0, T, int(samples))
+    check_request_size(compiled, P, tgrid, method)
     if method in _CORE_METHODS:
         out = _fast(compiled, X0, P, tgrid, method, rtol, atol, max_steps, error_estimate,
                     threads)

@@ -26,7 +26,11 @@ References
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import re
+import socket
+import threading
 import time
 from collections.abc import Mapping, Sequence
 from types import MappingProxyType
@@ -64,9 +68,12 @@ DEFAULT_CHUNK = 32
 
 
 class SchedulerError(SourceseekError):
-    """No Dask scheduler could be reached at the given address."""
+    """No Dask scheduler could be reached at the given address (or it has no worker)."""
 
     exit_status = 3
+    #: A connection attempt that was given up on may leave a half-built Dask client
+    #: whose finalizer prints at exit; the command line ends the process at once.
+    exit_immediately = True
 
 
 class SweepError(SourceseekError):
@@ -91,15 +98,61 @@ def add_scheduler_option(parser: argparse.ArgumentParser) -> None:
              "every core; also $SOURCESEEK_SCHEDULER)")
 
 
-def connect(scheduler: str, *, timeout: float = 10.0):
-    """A Dask client connected to `scheduler`.
+#: The address forms a scheduler may take: ``tcp://HOST:PORT`` (or ``HOST:PORT``).
+_ADDRESS = re.compile(r"^(?:(?P<scheme>[A-Za-z][A-Za-z0-9+.-]*)://)?(?P<host>\[[0-9A-Fa-f:]+\]|"
+                      r"[A-Za-z0-9._-]+):(?P<port>[0-9]{1,5})$")
+
+
+def parse_scheduler_address(scheduler: str) -> tuple[str, int]:
+    """Host and port of a scheduler address, checked before any connection.
+
+    Parameters
+    ----------
+    scheduler : str
+        ``tcp://HOST:PORT`` or ``HOST:PORT``.
+
+    Returns
+    -------
+    (str, int)
+        The host and the port.
+
+    Raises
+    ------
+    ParameterError
+        For any other form (another protocol such as ``tls://`` or ``ucx://``, which
+        need configuration this toolkit does not pass, a missing or invalid port, text
+        that is not an address): bad input, exit status 2.
+    """
+    m = _ADDRESS.match(scheduler.strip()) if isinstance(scheduler, str) else None
+    if m is None:
+        raise ParameterError(f"{scheduler!r} is not a scheduler address (expected "
+                             "tcp://HOST:PORT)")
+    scheme = (m.group("scheme") or "tcp").lower()
+    if scheme != "tcp":
+        raise ParameterError(f"scheduler {scheduler}: the {scheme}:// protocol is not supported "
+                             "(use tcp://HOST:PORT)")
+    port = int(m.group("port"))
+    if not 1 <= port <= 65535:
+        raise ParameterError(f"scheduler {scheduler}: port {port} is not in 1..65535")
+    return m.group("host").strip("[]"), port
+
+
+def connect(scheduler: str, *, timeout: float = 10.0, workers_timeout: float | None = None):
+    """A Dask client connected to `scheduler`, with at least one worker.
+
+    Every step is bounded in time: the TCP connection and the Dask handshake
+    (together at most `timeout`; a listener that accepts the connection but never
+    answers, or answers with something that is not Dask, is given up on), and the
+    wait for a first worker (`workers_timeout`).
 
     Parameters
     ----------
     scheduler : str
         Address, e.g. ``"tcp://10.0.0.5:8786"``.
     timeout : float
-        Seconds to wait for the scheduler.
+        Seconds to wait for the scheduler's answer.
+    workers_timeout : float, optional
+        Seconds to wait for a first worker (default: `timeout`).
 
     Returns
     -------
@@ -108,19 +161,56 @@ def connect(scheduler: str, *, timeout: float = 10.0):
     Raises
     ------
     SchedulerError
-        One line naming the address tried, when it cannot be reached.
+        One line naming the address tried, when it cannot be reached, does not
+        answer as a Dask scheduler, or has no worker.
     """
+    host, port = parse_scheduler_address(scheduler)
     try:
         from distributed import Client
-    except ImportError as exc:  # pragma: no cover - a dependency
-        raise SchedulerError(f"cannot use the Dask scheduler {scheduler}: "
-                             f"dask.distributed is not installed ({exc})") from None
-    try:
-        return Client(scheduler, timeout=timeout, set_as_default=False)
-    except (OSError, TimeoutError, ValueError) as exc:
-        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    except ImportError as exc:  # pragma: no cover - an optional dependency
+        raise SchedulerError(f"cannot use the Dask scheduler {scheduler}: dask.distributed is "
+                             f"not installed ({exc}); pip install -e \".[distributed]\"") from None
+    try:  # refused or unroutable addresses fail here, fast
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as exc:
+        why = exc.strerror or str(exc) or type(exc).__name__
         raise SchedulerError(f"no Dask scheduler reachable at {scheduler} "
                              f"(tried for {timeout:g} s): {why}") from None
+    box: dict[str, object] = {}
+
+    def handshake() -> None:
+        try:
+            box["client"] = Client(f"tcp://{host}:{port}" if ":" not in host
+                                   else f"tcp://[{host}]:{port}", timeout=timeout,
+                                   set_as_default=False)
+        except BaseException as exc:  # reported by the caller's thread
+            box["error"] = exc
+
+    t = threading.Thread(target=handshake, name="sourceseek-dask-connect", daemon=True)
+    t.start()
+    t.join(timeout + 2.0)
+    if t.is_alive() or "error" in box:
+        exc = box.get("error")
+        why = ("no answer" if exc is None else type(exc).__name__ if not str(exc)
+               else str(exc).splitlines()[0][:80])
+        raise SchedulerError(f"the address {scheduler} accepted the connection but did not "
+                             f"answer as a Dask scheduler within {timeout:g} s ({why})")
+    client = box["client"]
+    try:
+        client.wait_for_workers(1, timeout=timeout if workers_timeout is None
+                                else workers_timeout)
+    except Exception:
+        _close_quietly(client)
+        raise SchedulerError(f"the Dask scheduler at {scheduler} has no worker (waited "
+                             f"{timeout if workers_timeout is None else workers_timeout:g} s; "
+                             "start one with: dask worker " + scheduler + ")") from None
+    return client
+
+
+def _close_quietly(client) -> None:
+    """Close a client (a closed client's finalizer has nothing left to report at exit)."""
+    with contextlib.suppress(Exception):
+        client.close(timeout=2)
 
 
 def grid(ics: np.ndarray | Sequence[Sequence[float]] | None = None,

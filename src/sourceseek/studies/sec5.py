@@ -674,6 +674,10 @@ def use_scheduler(address: str | None) -> None:
         ``"tcp://host:port"``.
     """
     global _SCHEDULER
+    if address is not None:  # a malformed address is refused before any work
+        from sourceseek.numeric.sweep import parse_scheduler_address
+
+        parse_scheduler_address(address)
     _SCHEDULER = address
 
 

@@ -29,6 +29,7 @@ from sourceseek.core.params import (
 from sourceseek.core.readings import Reading
 from sourceseek.numeric.simulate import DEFAULT_ATOL, DEFAULT_RTOL, Trajectory, integrate
 from sourceseek.symbolic import model
+from sourceseek.symbolic import symbols as S
 from sourceseek.symbolic.fields import Field, get_field
 
 __all__ = ["Setup", "hypothesis_warnings", "resolve_setup", "simulate", "warnings_for"]
@@ -86,6 +87,9 @@ def hypothesis_warnings(law: str, fld: Field, params: ParameterSet,
     """
     out = list(params.warnings())
     name = fld.name if fld.name != "expr" else fld.description
+    if not fld.J.free_symbols & {S.z1, S.z2}:
+        out.append(f"field {name!r} is constant: its gradient is zero everywhere, so there is "
+                   "no source to seek and neither law moves toward one")
     if law == "esc" and not fld.is_quadratic:
         out.append(f"field {name!r} is not quadratic: Proposition 2 assumes a quadratic J "
                    "(eq:quadratic_J)")
