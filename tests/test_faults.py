@@ -287,6 +287,9 @@ def test_a_scheduler_without_workers_is_one_line():
     (("simulate", "--law", "gradient", "--ic", "1", "1", "0", "--samples", "100000000"),
      "GiB of results"),
     (("simulate", "--law", "gradient", "--ic", "1", "1", "1e20"), "modulo 360"),
+    (("lab", "--runs", "100000000"), "beyond the limit"),
+    (("drive", "--substeps", "100000000"), "beyond the limit"),
+    (("averaging", "--omega0", "1e9"), "beyond the limit"),
 ])
 def test_sizes_are_bounded_before_work_starts(args, fragment, tmp_path):
     t0 = time.perf_counter()
@@ -329,3 +332,29 @@ def test_constant_field_warns(tmp_path):
                            "0", "--T", "1", cwd=tmp_path)
     assert code == 0
     assert "is constant" in err
+
+
+@pytest.fixture
+def tiny_disk(tmp_path):
+    """A 200 KiB tmpfs (root only): a full disk for the report folder."""
+    mnt = tmp_path / "tiny"
+    mnt.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs", str(mnt)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {r.stderr.strip()[:80]}")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
+def test_full_disk_on_the_report_folder(tiny_disk, tmp_path):
+    code, _, err = run_cli("report", "--quick", "--only", "prop1", "certification",
+                           "fan_field", "--no-pdf", "--out", str(tiny_disk / "rep"),
+                           env={"SOURCESEEK_CACHE": str(tmp_path / "cache")}, cwd=tmp_path)
+    assert code != 0
+    lines = err.strip().splitlines()
+    assert "No space left on device" in lines[-1] or "no space left" in lines[-1], err
+    assert "Traceback" not in err
+    assert list(tiny_disk.iterdir()) == []  # nothing half-written

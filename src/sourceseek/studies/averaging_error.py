@@ -43,6 +43,7 @@ import sympy as sp
 
 from sourceseek.codegen import generate as codegen
 from sourceseek.core.errors import IntegrationError, ParameterError
+from sourceseek.core.limits import check_work
 from sourceseek.core.params import check_positive
 from sourceseek.core.readings import Reading
 from sourceseek.numeric.simulate import integrate
@@ -326,6 +327,12 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
     omegas = [check_positive("omega0", w) for w in omega0]
     if not omegas:
         raise ParameterError("at least one omega0 is needed")
+    # sized before any work: the samples of each full loop (two runs, with the states
+    # and the position integrals) and the steps its dither needs over the horizon
+    samples = sum(sum(_grid(T, w)[1:]) + 1 for w in omegas)
+    check_work(f"{len(omegas)} omega0 up to {max(omegas):g} rad/s over {T:g} s",
+               steps=2 * sum(T * w / (2 * math.pi) * 8 + _grid(T, w)[2] for w in omegas),
+               values=2 * samples * 8)
     setup = resolve_setup("esc", field, params=params, set_values=set_values, reading=reading)
     fld, rd = setup.field, setup.reading
     full = codegen.compile_closed_loop(averaging.with_position_integrals(setup.loop))

@@ -40,6 +40,7 @@ import sympy as sp
 
 from sourceseek.codegen.generate import loop_key, numpy_function, to_casadi
 from sourceseek.core.errors import IntegrationError, ParameterError
+from sourceseek.core.limits import check_work
 from sourceseek.core.params import TS_FRACTION
 from sourceseek.core.readings import Reading
 from sourceseek.numeric.integrators import rk4_step
@@ -773,6 +774,9 @@ def drive_study(omega0s: Sequence[float], *, params: str = "esc_experiment",
     sv = dict(set_values or {})
     base = study_setup.resolve_setup("esc", field, params=params, set_values=sv, reading=reading)
     horizon = float(base.params.T if T is None else T)
+    # sized before any work: substeps per wheel-loop period, per omega0
+    check_work(f"{len(om_list)} omega0 over {horizon:g} s with {substeps} substeps",
+               steps=len(om_list) * horizon / dv.sample_time * substeps)
     h = base.params["h"]
     source = base.field.maximizer
     if source is None:

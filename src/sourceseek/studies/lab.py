@@ -54,12 +54,14 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 import sympy as sp
 
 from sourceseek.codegen.generate import numpy_function
 from sourceseek.core.errors import ParameterError
+from sourceseek.core.limits import check_work
 from sourceseek.core.params import (
     FAN_FIT,
     SWEEPS,
@@ -281,7 +283,7 @@ def simulate_lab(
     *,
     T: float,
     sensors: SensorConfig | None = None,
-    omega0: Sequence[float] | float | None = None,
+    omega0: Sequence[float] | np.ndarray | float | None = None,
     params: Mapping[str, float] | None = None,
     reading: Reading | None = None,
     rng: np.random.Generator | None = None,
@@ -378,6 +380,7 @@ def simulate_lab(
                         for a in fns["airflow_robot"](x[0], x[1], x[2])], axis=1)
         S_read = arr.read(w_r, speed)
         if law == "gradient":
+            assert grad_cos is not None  # allocated above for the gradient law
             e = est.update(S_read, x[:2].T)
             u, om = (np.asarray(a, dtype=float) * np.ones(n)
                      for a in fns["gradient"](e.grad_r[:, 0], e.grad_r[:, 1], x[2], k1, k2))
@@ -410,7 +413,7 @@ def simulate_lab(
         if not np.isfinite(x).all():
             bad = int(np.argmax(~np.isfinite(x).all(axis=0)))
             raise ParameterError(f"lab run {bad} became non-finite at t = {t[k]:g} s")
-    diag = {"speed_max": speed_max, "u_max": u_max, "omega_max": omega_max}
+    diag: dict[str, object] = {"speed_max": speed_max, "u_max": u_max, "omega_max": omega_max}
     if grad_cos is not None:
         diag["grad_cos"] = grad_cos
     params_out = {k: float(v) for k, v in pv.items()}
@@ -481,8 +484,8 @@ class LabResult:
         }
 
 
-def _summaries(batch: LabBatch, idx: np.ndarray, source: Sequence[float]) -> dict[str, list]:
-    out: dict[str, list] = {"Ts": [], "Ts_settle": [], "final_distance": [], "d0": [],
+def _summaries(batch: LabBatch, idx: np.ndarray, source: Sequence[float]) -> dict[str, Any]:
+    out: dict[str, Any] = {"Ts": [], "Ts_settle": [], "final_distance": [], "d0": [],
                             "min_distance": [], "status": [], "speed_max": []}
     dist = batch.distance(source)
     for j in idx:
@@ -551,6 +554,11 @@ def monte_carlo(
     cfg = sensors or SensorConfig()
     ps = get_parameter_set("grad_experiment" if law == "gradient" else "esc_experiment")
     T = ps.T if T is None else T
+    # sized before any work: one RK4 step per sample-clock tick, per run and omega0
+    n_keys = 1 if law == "gradient" else len(omega0s)
+    check_work(f"{int(runs)} runs x {n_keys} omega0 over {T:g} s",
+               steps=float(runs) * n_keys * T / cfg.sample_period,
+               values=float(runs) * n_keys * T / cfg.sample_period * 8)
     poses = initial_poses(int(runs), np.random.default_rng([int(seed), 0]), region, fit)
     if law == "esc" and not omega0s:
         raise ParameterError("at least one omega0 is needed")
@@ -687,11 +695,12 @@ def sensor_findings(sensors: SensorConfig | None = None, *, fit: FanFit = FAN_FI
     q = loop["q"]
     sens = np.gradient(loop["rho_avg"], q)
     gap = np.abs(loop["rho_up"] - loop["rho_down"]).max() * cfg.calibration.gain
-    calib = {"rho_max": cfg.rho_max, "sensitivity_at_ms": 1.0,
-             "calibration_span_ms": cfg.calibration_span,
-             "sensitivity_1ms_kohm": float(np.interp(1.0, q, sens)) * cfg.calibration.R0 / 1e3,
-             "sensitivity_linear_kohm": cfg.calibration.R0 / cfg.calibration.gain / 1e3,
-             "max_branch_gap_ms": float(gap), "play_max_gap_ms": cfg.play.max_gap}
+    calib: dict[str, object] = {
+        "rho_max": cfg.rho_max, "sensitivity_at_ms": 1.0,
+        "calibration_span_ms": cfg.calibration_span,
+        "sensitivity_1ms_kohm": float(np.interp(1.0, q, sens)) * cfg.calibration.R0 / 1e3,
+        "sensitivity_linear_kohm": cfg.calibration.R0 / cfg.calibration.gain / 1e3,
+        "max_branch_gap_ms": float(gap), "play_max_gap_ms": cfg.play.max_gap}
     # --- extremum: steady reading along an exposed axis, S(d) = static(v(d))
     S_d = cfg.static_reading(v)
     dS = np.gradient(S_d, d)
@@ -735,12 +744,11 @@ def sensor_findings(sensors: SensorConfig | None = None, *, fit: FanFit = FAN_FI
             path = np.linspace(a0, b0, 801)
             th = 0.0 if b0 > a0 else math.pi
             arr = SensorArray(1, cfg_h)
-            srs = []
+            srs: list[float] = []
             for p_ in path:
                 w_r = np.array([[float(c) for c in fns["airflow_robot"](p_, 0.0, th)]])
                 srs.append(float(total_strength(argmax_pairing(arr.read(w_r))[0])[0]))
-            srs = np.asarray(srs)
-            passes[name] = {"peak_at_m": float(path[int(np.argmax(srs))]),
+            passes[name] = {"peak_at_m": float(path[int(np.argmax(np.asarray(srs)))]),
                             "ridge_m": ridge.d, "path_step_m": float(abs(path[1] - path[0]))}
     # --- dirty derivative: resolution and the sampled heading loop
     speed = 0.5
@@ -748,11 +756,12 @@ def sensor_findings(sensors: SensorConfig | None = None, *, fit: FanFit = FAN_FI
     k2 = get_parameter_set("grad_experiment")["k2"]
     bound = 2.0 / (k2 * cfg.sample_period)
     unstable = d[np.abs(v_d) > bound]
-    dirty = {"speed_ms": speed, "delta_j_per_lsb": float(dj_lsb), "k2": k2, "grad_at_d": 2.5,
-             "grad_at_2_5m": float(abs(ffn["v_d"](2.5))), "grad_at_ridge_plus_0_5m":
-             float(abs(ffn["v_d"](ridge.d + 0.5))) if ridge else None,
-             "heading_gain_bound": bound,
-             "heading_unstable_below_m": float(unstable.max()) if unstable.size else None}
+    dirty: dict[str, object] = {
+        "speed_ms": speed, "delta_j_per_lsb": float(dj_lsb), "k2": k2, "grad_at_d": 2.5,
+        "grad_at_2_5m": float(abs(ffn["v_d"](2.5))), "grad_at_ridge_plus_0_5m":
+        float(abs(ffn["v_d"](ridge.d + 0.5))) if ridge else None,
+        "heading_gain_bound": bound,
+        "heading_unstable_below_m": float(unstable.max()) if unstable.size else None}
     return SensorFindings(calibration=calib, extremum=extremum, concavity=concavity,
                           heading=heading, hysteresis_pass=passes, dirty_derivative=dirty)
 
