@@ -34,7 +34,7 @@ ORDER = 20
 
 def add_arguments(p):
     """Options of ``sourceseek simulate``."""
-    from sourceseek.numeric.simulate import DEFAULT_ATOL, DEFAULT_RTOL, METHODS
+    from sourceseek.numeric.simulate import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, METHODS
 
     p.add_argument("--law", choices=["gradient", "esc"], default="esc", help="control law")
     p.add_argument("--field", default="quadratic", metavar="NAME_OR_EXPR",
@@ -47,7 +47,7 @@ def add_arguments(p):
                    help="horizon [s] (default: the parameter set's)")
     p.add_argument("--samples", type=positive_int, default=2000, metavar="N",
                    help="number of evenly spaced samples from 0 to T (default 2000, >= 2)")
-    p.add_argument("--method", choices=list(METHODS), default="dop853",
+    p.add_argument("--method", choices=list(METHODS), default=DEFAULT_METHOD,
                    help="integrator: dop853 (compiled adaptive, default), rk4-fixed (compiled, "
                         "step doubling), cvodes (CasADi/SUNDIALS), rk4 (the same RK4, 8 steps "
                         "per sample, no error control)")

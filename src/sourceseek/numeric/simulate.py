@@ -72,6 +72,7 @@ __all__ = [
     "DEFAULT_ATOL",
     "DEFAULT_RTOL",
     "ACCURACY_RELATIVE",
+    "DEFAULT_METHOD",
     "ERROR_ESTIMATE_FACTOR",
     "FIXED_STEP_METHODS",
     "MAX_HEADING_DEG",
@@ -91,6 +92,9 @@ __all__ = [
 METHODS = ("cvodes", "rk4", "dop853", "rk4-fixed")
 #: The methods that run on the integrator core (the others on CasADi's CVODES).
 _CORE_METHODS = ("dop853", "rk4-fixed", "rk4")
+#: The method of a user's run, shared by the command line and the Python API
+#: (:func:`sourceseek.simulate`); :func:`integrate` itself keeps CasADi's cvodes.
+DEFAULT_METHOD = "dop853"
 #: The methods with a fixed step (no error control): an inaccurate result is a failure.
 FIXED_STEP_METHODS = ("rk4", "rk4-fixed")
 #: Steps per sample interval of the method ``rk4``.

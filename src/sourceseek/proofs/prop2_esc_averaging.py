@@ -79,7 +79,7 @@ def _measure_slowness(reading: Reading) -> dict:
     n = int(round(MEASURE["T"] / P * 16))
     try:
         tr = simulate("esc", "quadratic", MEASURE["ic"], set_values={"omega0": w0},
-                      reading=reading, T=n * P / 16, samples=n + 1)
+                      reading=reading, T=n * P / 16, samples=n + 1, method="cvodes")
     except IntegrationError as exc:
         return {"error": str(exc)}
     k0 = int(np.searchsorted(tr.t, MEASURE["from_t"]))

@@ -251,7 +251,7 @@ def _grid(T: float, omega0: float) -> tuple[float, int, int]:
 def _full_average(compiled, ic, params, T, *, omega0, rtol, atol):
     dt, m, K = _grid(T, omega0)
     tr = integrate(compiled, ic, params, (K + m) * dt, samples=K + m + 1, rtol=rtol, atol=atol,
-                   max_steps=1_000_000)
+                   max_steps=1_000_000, method="cvodes")
     i1 = tr.state_names.index("I1")
     I = tr.x[:, i1:i1 + 2]
     zbar = (I[m:m + K + 1] - I[:K + 1]) / (m * dt)
@@ -377,7 +377,7 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
         curve = {"t": t, "zbar": zbar}
         if paper is not None:
             zp = integrate(paper, ic, vals, float(t[-1]) if len(t) > 1 else T,
-                           samples=len(t), rtol=1e-11, atol=1e-13).x[:, :2]
+                           samples=len(t), rtol=1e-11, atol=1e-13, method="cvodes").x[:, :2]
             zp = zp + np.array([coeffs["z1_star"], coeffs["z2_star"]])
             ep.append(float(np.max(np.linalg.norm(zbar - zp, axis=1))))
             curve["paper"] = zp
@@ -432,7 +432,8 @@ def _corrected_prediction(corrected, layer, ic, vals, t, *, omega0, kappa) -> np
     dtau = 2 * math.pi / m
     # the layer runs for 60 locking times (kappa: the model's locking rate, per unit of tau)
     n_layer = m * (int(math.ceil((60.0 / kappa) / (2 * math.pi))) + 2)
-    lt = integrate(layer, ic, vals, n_layer * dtau, samples=n_layer + 1, rtol=1e-12, atol=1e-13)
+    lt = integrate(layer, ic, vals, n_layer * dtau, samples=n_layer + 1, rtol=1e-12, atol=1e-13,
+                   method="cvodes")
     c_inf = lt.x[-1, 1:3]
     Q = lt.x[:, 3:5]
     n_corr = n_layer - m + 1
@@ -442,5 +443,5 @@ def _corrected_prediction(corrected, layer, ic, vals, t, *, omega0, kappa) -> np
     corr[:k] = lbar[:k] - c_inf
     # outer solution from the layer's end state
     outer = integrate(corrected, ic, dict(vals, zbar1_0=float(c_inf[0]), zbar2_0=float(c_inf[1])),
-                      float(t[-1]), samples=len(t), rtol=1e-11, atol=1e-13)
+                      float(t[-1]), samples=len(t), rtol=1e-11, atol=1e-13, method="cvodes")
     return outer.x[:, :2] + corr

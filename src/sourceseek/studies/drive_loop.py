@@ -816,7 +816,7 @@ def drive_study(omega0s: Sequence[float], *, params: str = "esc_experiment",
         entry: dict = {"omega0": x}
         try:
             tr = study_setup.simulate("esc", st.field, ic, params=st.params, reading=st.reading,
-                              T=horizon, samples=n)
+                              T=horizon, samples=n, method="cvodes")
         except IntegrationError as exc:
             entry["ideal"] = {"converges": False, "failure": str(exc), "time": exc.time}
             dem = None

@@ -514,7 +514,7 @@ def simulate_releases(
             try:
                 # a run that enters the fan meets the singularity at d = 0: stop it early
                 tr = integrate(setup.compiled, ic, setup.params.values, T, samples=1001,
-                               max_steps=20_000)
+                               max_steps=20_000, method="cvodes")
                 dist = tr.distance_to(fit.center)
                 left = bool(dist.min() < fit.d_min)
                 out.append(SimulatedRelease(

@@ -27,7 +27,13 @@ from sourceseek.core.params import (
     get_parameter_set,
 )
 from sourceseek.core.readings import Reading
-from sourceseek.numeric.simulate import DEFAULT_ATOL, DEFAULT_RTOL, Trajectory, integrate
+from sourceseek.numeric.simulate import (
+    DEFAULT_ATOL,
+    DEFAULT_METHOD,
+    DEFAULT_RTOL,
+    Trajectory,
+    integrate,
+)
 from sourceseek.symbolic import model
 from sourceseek.symbolic import symbols as S
 from sourceseek.symbolic.fields import Field, get_field
@@ -201,7 +207,7 @@ def simulate(
     reading: Reading | Mapping[str, str] | None = None,
     T: float | None = None,
     samples: int = 2000,
-    method: str = "cvodes",
+    method: str = DEFAULT_METHOD,
     rtol: float = DEFAULT_RTOL,
     atol: float = DEFAULT_ATOL,
 ) -> Trajectory:
@@ -226,8 +232,9 @@ def simulate(
         Horizon [s] (default: the parameter set's).
     samples : int
         Number of evenly spaced samples from 0 to T.
-    method : {"cvodes", "dop853", "rk4-fixed", "rk4"}
-        Integrator (:data:`sourceseek.numeric.simulate.METHODS`).
+    method : {"dop853", "cvodes", "rk4-fixed", "rk4"}
+        Integrator (:data:`sourceseek.numeric.simulate.METHODS`; default
+        :data:`~sourceseek.numeric.simulate.DEFAULT_METHOD`, as on the command line).
     rtol, atol : float
         Tolerances.
 

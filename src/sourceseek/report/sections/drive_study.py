@@ -21,6 +21,7 @@ import json
 import math
 from dataclasses import replace
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 
@@ -36,14 +37,17 @@ from sourceseek.studies import drive as D
 from sourceseek.studies import drive_loop as L
 from sourceseek.studies import setup as study_setup
 
-REPORT_SECTION = {"id": "drive", "title": "The washout filter and the Nexus drive", "order": 60}
+REPORT_SECTION: dict[str, Any] = {"id": "drive", "title": "The washout filter and the Nexus drive",
+                                  "order": 60}
 
-QUICK = {"omega0": (0.2, 0.6, 1.5, 2.0), "T": 120.0,
-         "sens_omega0": (1.0, 1.2, 1.6, 1.8), "mech_omega0": (1.0, 1.2, 1.8, 2.0),
-         "crossval_T": 0.5}
-FULL = {"omega0": (0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4, 1.5, 1.75, 2.0, 2.5, 3.0, 5.0, 10.0),
-        "T": 300.0, "sens_omega0": (0.4, 0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.2, 2.5, 3.0),
-        "mech_omega0": (0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.2), "crossval_T": 5.0}
+QUICK: dict[str, Any] = {
+    "omega0": (0.2, 0.6, 1.5, 2.0), "T": 120.0,
+    "sens_omega0": (1.0, 1.2, 1.6, 1.8), "mech_omega0": (1.0, 1.2, 1.8, 2.0),
+    "crossval_T": 0.5}
+FULL: dict[str, Any] = {
+    "omega0": (0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4, 1.5, 1.75, 2.0, 2.5, 3.0, 5.0, 10.0),
+    "T": 300.0, "sens_omega0": (0.4, 0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.2, 2.5, 3.0),
+    "mech_omega0": (0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.2), "crossval_T": 5.0}
 #: Horizon of the sensitivity and mechanism runs [s] (both modes: T_s grows to
 #: minutes near the limit).
 SENS_T = 300.0
@@ -58,7 +62,8 @@ def _boundary(conv: dict[float, bool]) -> tuple[float | None, float | None]:
 
 
 def _sensitivity(omega0s, T, drive, ic, reading) -> dict:
-    conv, ts = {}, {}
+    conv: dict[float, bool] = {}
+    ts: dict[str, float | None] = {}
     base = study_setup.resolve_setup("esc", "quadratic", params="esc_experiment", reading=reading)
     for w in omega0s:
         st = replace(base, params=base.params.with_values(omega0=w))
@@ -85,9 +90,9 @@ def _tau(values: list[float]) -> float | None:
 
 
 def _crossval(T: float, quick: bool) -> dict:
-    out = {}
+    out: dict[str, Any] = {}
     try:
-        study_setup.simulate("esc", "quadratic", (-7, 6, 90), T=1.0, samples=11)
+        study_setup.simulate("esc", "quadratic", (-7, 6, 90), T=1.0, samples=11, method="cvodes")
         blow_up = None
     except IntegrationError as exc:
         blow_up = exc.time
@@ -99,7 +104,8 @@ def _crossval(T: float, quick: bool) -> dict:
         t, x = L.simulate_esc_interconnect(setup, (-7, 6, 90), horizon, samples=101,
                                            rtol=CROSSVAL_RTOL, atol=CROSSVAL_RTOL * 1e-2)
         tr = study_setup.simulate("esc", "quadratic", (-7, 6, 90), reading=rd, T=horizon,
-                                  samples=101, rtol=CROSSVAL_RTOL, atol=CROSSVAL_RTOL * 1e-2)
+                                  samples=101, rtol=CROSSVAL_RTOL, atol=CROSSVAL_RTOL * 1e-2,
+                                  method="cvodes")
         out[label] = {"T": horizon, "max_abs_difference": float(np.abs(x - tr.x).max())}
     out["rest_blow_up_time"] = blow_up
     out["rtol"] = CROSSVAL_RTOL
@@ -153,7 +159,8 @@ def run(*, quick: bool = False, out: str | Path | None = None) -> dict:
     conv = {w: result.converges_through_drive[w] for w in oms}
     hi, lo = _boundary(conv)
     # steady wheel demand on the phase-locked orbit, fitted and predicted
-    steady = np.array([result.wheel_demand[w]["steady_peak_wheel_speed"] for w in oms])
+    steady = np.array([cast("dict[str, Any]", result.wheel_demand[w])["steady_peak_wheel_speed"]
+                       for w in oms])
     slope = float(np.polyfit(oms, steady, 1)[0])
     ps = study_setup.resolve_setup("esc", "quadratic", params="esc_experiment").params
     # the phase-locked orbit of the corrected averaged model (sourceseek.symbolic.averaging), at the
@@ -165,7 +172,7 @@ def run(*, quick: bool = False, out: str | Path | None = None) -> dict:
     ts_drive = [result.runs[w]["through_drive"]["T_s_first_entry"] for w in oms]
     both = [(i, d) for i, d, w in zip(ts_ideal, ts_drive, oms, strict=True)
             if conv[w] and math.isfinite(i)]
-    findings = {
+    findings: dict[str, Any] = {
         "largest_converged_omega0": hi, "smallest_failed_omega0": lo,
         "steady_wheel_speed_slope": slope, "steady_wheel_speed_slope_predicted": predicted,
         "psi0_deg": math.degrees(psi0),
@@ -175,8 +182,8 @@ def run(*, quick: bool = False, out: str | Path | None = None) -> dict:
         "kendall_tau_ideal": _tau([i for i, _ in both]),
         "kendall_tau_drive": _tau([d for _, d in both]),
         "smallest_omega0_acceleration_above_motor_limit": next(
-            (w for w in oms if result.wheel_demand[w] is not None
-             and result.wheel_demand[w]["peak_wheel_acceleration"]
+            (w for w in oms if (demand_w := result.wheel_demand[w]) is not None
+             and demand_w["peak_wheel_acceleration"]
              > result.limits["motor_acceleration_limit"]), None),
         "converged_omega0": [w for w in oms if conv[w]],
         "failed_omega0": [w for w in oms if not conv[w]],
@@ -231,11 +238,11 @@ def run(*, quick: bool = False, out: str | Path | None = None) -> dict:
         w for w in SWEEPS["esc_experiment_omega0"].values
         if w > findings["omega0_where_steady_demand_reaches_limit"]]
     # the other reading of the washout's initial state, on the ideal loop
-    rest = {}
+    rest: dict[str, float | None] = {}
     for w in oms:
         try:
             study_setup.simulate("esc", "quadratic", ic, params="esc_experiment",
-                         set_values={"omega0": w}, T=cfg["T"], samples=11)
+                         set_values={"omega0": w}, T=cfg["T"], samples=11, method="cvodes")
             rest[f"{w:g}"] = None
         except IntegrationError as exc:
             rest[f"{w:g}"] = exc.time
@@ -359,7 +366,7 @@ def plot_study(study: dict, out_dir: str | Path, *, force: bool = False) -> list
         try:
             tr = study_setup.simulate("esc", st.field, study["ic"], params=st.params,
                                       reading=st.reading, T=study["T"],
-                                      samples=int(study["T"] * 20) + 1)
+                                      samples=int(study["T"] * 20) + 1, method="cvodes")
             ax.plot(tr.z1, tr.z2, lw=0.7, label="ideal unicycle")
         except IntegrationError:
             pass
