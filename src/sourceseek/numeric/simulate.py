@@ -56,7 +56,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any
+from typing import Any, cast
 
 import casadi as ca
 import numpy as np
@@ -216,13 +216,14 @@ class Trajectory:
             ``error_estimate_position_m``, ``output_scale_m``, ``relative``,
             ``method``.
         """
-        pos = self.solver.get("error_estimate_position_m")
+        raw = self.solver.get("error_estimate_position_m")
+        pos = None if raw is None else float(cast(float, raw))
         scale = max(1.0, float(np.nanmax(np.hypot(self.z1, self.z2)))
                     if np.isfinite(self.z1).any() else 1.0)
-        if pos is None or not math.isfinite(float(pos)):
+        if pos is None or not math.isfinite(pos):
             status = "not estimated" if pos is None else "inaccurate"
         else:
-            status = "inaccurate" if float(pos) > relative * scale else "ok"
+            status = "inaccurate" if pos > relative * scale else "ok"
         return {"status": status, "error_estimate_position_m": pos,
                 "output_scale_m": scale, "relative": relative,
                 "method": self.solver.get("method")}

@@ -34,6 +34,7 @@ import threading
 import time
 from collections.abc import Mapping, Sequence
 from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 
@@ -176,7 +177,7 @@ def connect(scheduler: str, *, timeout: float = 10.0, workers_timeout: float | N
         why = exc.strerror or str(exc) or type(exc).__name__
         raise SchedulerError(f"no Dask scheduler reachable at {scheduler} "
                              f"(tried for {timeout:g} s): {why}") from None
-    box: dict[str, object] = {}
+    box: dict[str, Any] = {}
 
     def handshake() -> None:
         try:
@@ -190,9 +191,9 @@ def connect(scheduler: str, *, timeout: float = 10.0, workers_timeout: float | N
     t.start()
     t.join(timeout + 2.0)
     if t.is_alive() or "error" in box:
-        exc = box.get("error")
-        why = ("no answer" if exc is None else type(exc).__name__ if not str(exc)
-               else str(exc).splitlines()[0][:80])
+        err = box.get("error")
+        why = ("no answer" if err is None else type(err).__name__ if not str(err)
+               else str(err).splitlines()[0][:80])
         raise SchedulerError(f"the address {scheduler} accepted the connection but did not "
                              f"answer as a Dask scheduler within {timeout:g} s ({why})")
     client = box["client"]

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import matplotlib
 import numpy as np
@@ -355,7 +356,7 @@ def esc_trajectories(name: str, quick: bool) -> dict:
         the labels; ``records[(reading, panel)]``; ``name``.
     """
     spec = R.get_figure(name)
-    panels = []
+    panels: list[dict[str, Any]] = []
     for set_name in spec.parameter_sets:
         ps = R.parameter_set(set_name)
         for ic in R.paper_ics(ps):
@@ -413,6 +414,7 @@ def omega0_sweep(name: str, quick: bool) -> dict:
         ``records[(reading, i_omega0, j_ic)]``.
     """
     spec = R.get_figure(name)
+    assert spec.sweep is not None  # the four omega0 figures each name their sweep
     sets = R.sweep_parameter_sets(spec.sweep, quick=quick)
     ics = R.sweep_ics(spec.sweep)
     records, labels = {}, []

@@ -17,13 +17,15 @@ Blocks are separated by blank lines; a block's first line says what it is:
   ``| cell | cell |``, the header first: a :class:`~sourceseek.report.document.Table`;
 * ``@figure PATH`` (optionally ``width=W``), then the caption: a
   :class:`~sourceseek.report.document.Figure`;
+* ``@equation LABEL`` (or ``@equation`` without a label), then the LaTeX source: a
+  displayed :class:`~sourceseek.report.document.Equation`;
 * ``- text``: a :class:`~sourceseek.report.document.Bullets` list, one item per line that
   starts with ``- `` (other lines continue the item);
 * anything else: a :class:`~sourceseek.report.document.Para`.
 
 Inside a block, every line is stripped and the lines are joined with one space, so prose
-can be wrapped freely. In the template's own text ``$...$`` is inline math and
-```...``` inline code.
+can be wrapped freely. In the template's own text ``$...$`` is inline math and text
+between two backticks is inline code.
 
 A number is printed only through a function that ties it to the section's results
 (``results.json``), and becomes a :class:`~sourceseek.report.document.Num`:
@@ -61,6 +63,7 @@ import jinja2
 from sourceseek.report.document import (
     Bullets,
     Code,
+    Equation,
     Figure,
     Heading,
     Inline,
@@ -70,7 +73,7 @@ from sourceseek.report.document import (
     Table,
 )
 
-__all__ = ["render_template", "template_names"]
+__all__ = ["render_template", "render_text", "template_names"]
 
 #: The package folder (``sourceseek.report``) of the templates, and their suffix.
 TEMPLATE_FOLDER = "templates"
@@ -85,7 +88,7 @@ class _SectionLike(Protocol):
     results: dict
 
 
-Block = Heading | Para | Table | Figure | Bullets
+Block = Heading | Para | Table | Figure | Bullets | Equation
 
 
 def template_names() -> list[str]:
@@ -214,6 +217,12 @@ class _Renderer:
             if "width" in opts:
                 return Figure(words[1], caption, width=opts["width"])
             return Figure(words[1], caption)
+        if first.startswith("@equation"):
+            words = first.split()
+            if len(words) > 2 or words[0] != "@equation":
+                raise jinja2.TemplateError(f"'@equation [LABEL]': {first!r}")
+            return Equation(self.plain(lines[1:], "an equation"),
+                            words[1] if len(words) == 2 else None)
         if first.startswith("- "):
             items: list[list[str]] = []
             for ln in lines:
@@ -245,7 +254,7 @@ class _Renderer:
 
 
 def _spans(text: str) -> list[Inline]:
-    """Literal template text: ``$math$`` and ```code``` spans, the rest as it is."""
+    """Literal template text: math (between dollars) and code (between backticks) spans."""
     out: list[Inline] = []
     for piece in _SPAN.split(text):
         if piece.startswith("$") and piece.endswith("$") and len(piece) > 1:
@@ -315,3 +324,10 @@ def render_template(name: str, context: Mapping[str, object], *,
     renderer = _Renderer(section)
     text = _environment(renderer).get_template(name + TEMPLATE_SUFFIX).render(**context)
     return renderer.blocks(text)
+
+
+def render_text(source: str, context: Mapping[str, object], *,
+                section: _SectionLike) -> list[Block]:
+    """Render a template given as text (see :func:`render_template`)."""
+    renderer = _Renderer(section)
+    return renderer.blocks(_environment(renderer).from_string(source).render(**context))

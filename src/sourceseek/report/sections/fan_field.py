@@ -170,107 +170,21 @@ def report_section(ctx):
     import sympy as sp
 
     from sourceseek.report.build import Section
-    from sourceseek.report.document import Bullets, Code, Equation, Figure, Num, Para, Table, joined
+    from sourceseek.report.templates import render_template
     from sourceseek.studies.fan import v_of_R
 
     sec = Section(REPORT_SECTION["id"], REPORT_SECTION["title"], REPORT_SECTION["order"])
     res = run(quick=ctx.quick, out=ctx.figures_dir)
-    an = res["analysis"]
-    crit = an["critical"]
-    key = REPORT_SECTION["id"]
+    crit = res["analysis"]["critical"]
     ridge = [c for c in crit if c["kind"] == "maximum" and c["in_active_area"]]
     valley = [c for c in crit if c["kind"] == "minimum" and c["in_active_area"]]
     sec.results = {k: v for k, v in res.items() if k != "figures"}
     sec.results["ridge_d"] = ridge[-1]["d"] if ridge else None
     sec.results["valley_d"] = valley[0]["d"] if valley else None
-    items = []
-    for i, c in enumerate(crit):
-        items.append([f"circle {i + 1}: d = ", Num(f"{key}.analysis.critical.{i}.d", c["d"], ".4f",
-                                                    "m"),
-                      " (R = ", Num(f"{key}.analysis.critical.{i}.R", c["R"], ".4f"), "), v = ",
-                      Num(f"{key}.analysis.critical.{i}.v", c["v"], ".4f", "m/s"),
-                      ", d2v/dd2 = ", Num(f"{key}.analysis.critical.{i}.v_dd", c["v_dd"], ".3g"),
-                      ": radial ", c["kind"],
-                      " (ridge)" if c["kind"] == "maximum" else " (valley)"])
-    rows = []
-    for i, iv in enumerate(an["intervals"]):
-        rows.append([[Num(f"{key}.analysis.intervals.{i}.d_lo", iv["d_lo"], ".4g"), " to ",
-                      Num(f"{key}.analysis.intervals.{i}.d_hi", iv["d_hi"], ".4g")],
-                     iv["trend"], "yes" if iv["upwind_is_gradient"] else "no"])
-    rel_rows = []
-    for i, r in enumerate(res["releases"]):
-        sims = [s for s in res["simulated"] if s["d0"] == r["d0"]]
-        simtxt = "; ".join(
-            ("left d >= d_min" if s["left_active_area"] else f"d(T) = {s['d_final']:.4f} m")
-            + f" (theta0 = {s['theta0_deg']:g} deg)" for s in sims)
-        rel_rows.append([Num(f"{key}.releases.{i}.d0", r["d0"], "g", "m"), r["outcome"], simtxt])
-    sec.blocks += [
-        Para(["The lab's wind field is the fit ", Code("eq:fitted_poly"),
-              " in R = r_f/d with r_f = ",
-              Num(f"{key}.analysis.r_f", an["r_f"], "g", "m"), " on the active area d >= ",
-              Num(f"{key}.analysis.d_min", an["d_min"], "g", "m"), ", i.e. R <= ",
-              Num(f"{key}.analysis.R_max", an["R_max"], "g"),
-              ". The critical circles are the exact real roots of v'(R) = 0 "
-              "(sympy.real_roots of a cubic with rational coefficients):"]),
-        Bullets(items),
-        Para(["On a critical circle the Hessian of J has the radial eigenvalue d2v/dd2 and "
-              "the tangential eigenvalue v_d/d = 0: a circle of non-isolated critical points, "
-              "not a peak. Monotonicity of v in d, and whether the upwind direction -w "
-              "(towards the fan) is the direction of grad J:"]),
-        Table(["d range [m]", "v as d grows", "upwind = grad J direction"], rows),
-        Para(["Non-physical parts of the fit: v = 0 at d = ",
-              Num(f"{key}.analysis.d_zero", an["d_zero"], ".4g", "m"),
-              " and v < 0 beyond (v tends to ", Num(f"{key}.analysis.v_far", an["v_far"], "g",
-                                                    "m/s"),
-              " far away); inside d_min the fit was not measured and grows without bound "
-              "(v(d_min) = ", Num(f"{key}.analysis.v_at_d_min", an["v_at_d_min"], ".4g", "m/s"),
-              "). The largest v on the active area is ",
-              Num(f"{key}.analysis.v_max_active", an["v_max_active"], ".4g", "m/s"), " at d = ",
-              Num(f"{key}.analysis.d_of_v_max", an["d_of_v_max"], ".4g", "m"),
-              "; the interior maxima are the ridge circle(s) listed above, so the fitted field "
-              "has no maximum at the fan."]),
-        Para(["Gradient ascent on this field. Along eq:closed_loop, d' = k1 v_d <r_hat, v>^2 "
-              "(the SymPy residual of this identity is ",
-              "0" if res["radial_identity"] else "NOT 0",
-              "), so d moves with the sign of v_d: a robot released beyond the valley ends on "
-              "the ridge d = ",
-              Num(f"{key}.ridge_d", sec.results["ridge_d"], ".4f", "m"),
-              ", never at the fan; one released inside the valley d = ",
-              Num(f"{key}.valley_d", sec.results["valley_d"], ".4f", "m"),
-              " leaves the active area towards the fan. Predicted and simulated (",
-              *joined([[f"{k} = ", Num(f"{key}.params.{k}", v, "g")]
-                       for k, v in res["params"].items()]),
-              ", Sec. VI.B; CVODES) outcomes ",
-              "agree" if res["agree"] else "DISAGREE", ":"]),
-        Table(["release d0", "predicted", "simulated (eq:closed_loop)"], rel_rows),
-        Para(["The sensors measure the airflow w (away from the fan); taking grad J along "
-              "-w is right on ", Num(f"{key}.sign_relation.agree_fraction",
-                                     res["sign_relation"]["agree_fraction"], ".1%"),
-              " of the active area within ",
-              Num(f"{key}.sign_relation.map_half_width", MAP_HALF_WIDTH, "g", "m"),
-              " of the fan and wrong (opposite) on ",
-              Num(f"{key}.sign_relation.fail_fraction", res["sign_relation"]["fail_fraction"],
-                  ".1%"),
-              *([", the ring "] + joined(
-                  [[Num(f"{key}.sign_relation.fail_ring.{j}.0", lo, ".4g"), " m < d < ",
-                    Num(f"{key}.sign_relation.fail_ring.{j}.1", hi, ".4g", "m")]
-                   for j, (lo, hi) in enumerate(res["sign_relation"]["fail_ring"])], " and ")
-                + [" where v grows with d (cyan line in the map)."]
-                if res["sign_relation"]["fail_ring"] else ["."])]),
-        Figure("figures/fan_field_maps", caption=[
-            "Fitted fan field eq:fitted_poly (r_f = ", Num(f"{key}.analysis.r_f", an["r_f"], "g",
-                                                           "m"),
-            ", fan at the origin, grey: d < d_min = ",
-            Num(f"{key}.analysis.d_min", an["d_min"], "g", "m"),
-            "). Left: speed v and airflow direction; right: |grad J|, ridge (red) "
-            "and valley (blue) circles, and the boundary where -w and grad J disagree (cyan). "
-            "Made by analysis/fan_field.py."]),
-        Figure("figures/fan_field_profile", caption=[
-            "v against R (grey: the active area) and against d (log scale): the critical "
-            "circles (dashed) and the zero of the fit (dotted). Made by analysis/fan_field.py."]),
-        Equation("v(R) = " + sp.latex(sp.N(v_of_R(FAN_FIT), 6)) + r",\quad R = r_f/d",
-                 "eq:fitted_poly"),
-    ]
+    sec.blocks += render_template("fan_field", {
+        **{k: res[k] for k in ("analysis", "sign_relation", "radial_identity", "params", "agree",
+                               "releases", "simulated")},
+        "fitted_tex": sp.latex(sp.N(v_of_R(FAN_FIT), 6))}, section=sec)
     return sec
 
 

@@ -267,6 +267,7 @@ def run(*, quick: bool = False, out: str | Path = "lab_out", seed: int = 2026) -
                            "reading": mc.reading}
         if main_mc is None:
             main_mc = mc
+    assert main_mc is not None  # there is always at least one ESC variant
     res["esc_runs"] = [{"omega0": r["omega0"], "Ts": r["Ts"],
                         "final_distance": r["final_distance"]} for r in main_mc.runs.values()]
     fig = figure_boxplots(main_mc)
