@@ -6,15 +6,19 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Callable, Iterable
+from pathlib import Path
 
 from sourceseek.core.errors import ParameterError
-from sourceseek.core.outputs import atomic_write
+from sourceseek.core.outputs import atomic_write, check_output_file, check_output_files
 from sourceseek.core.params import SETTABLE, parse_number, parse_set_assignments
 from sourceseek.core.readings import parse_reading_assignments
 from sourceseek.report.figsave import write_figure
 
 __all__ = [
     "add_force_option",
+    "check_plot_file",
+    "check_plot_folder",
     "refuse_empty",
     "add_model_options",
     "atomic_write",
@@ -75,6 +79,58 @@ def refuse_empty(option: str, value: str | None, what: str) -> None:
     """
     if value is not None and not value.strip():
         raise ParameterError(f"{option} needs {what}, got an empty value")
+
+
+def check_plot_file(path: str | None, *, force: bool = False) -> None:
+    """Check ``--plot FILE`` before the run: a name, of a figure format, that may be written.
+
+    Nothing to check without the option.
+
+    Raises
+    ------
+    ParameterError
+        If `path` is empty, does not end in .png, .pdf or .svg, or names a file that
+        :func:`~sourceseek.core.outputs.check_output_file` refuses.
+    """
+    refuse_empty("--plot", path, "a file name")
+    if not path:
+        return
+    if not path.lower().endswith((".png", ".pdf", ".svg")):
+        raise ParameterError(f"--plot {path!r}: the file must end in .png, .pdf or .svg")
+    check_output_file(path, force=force)
+
+
+def check_plot_folder(path: str | None, figure_paths: Callable[[Path], Iterable[Path]], *,
+                      force: bool = False, parent_must_exist: bool = False) -> Path | None:
+    """Check ``--plot DIR`` before the run; the folder, or None without the option.
+
+    Parameters
+    ----------
+    path : str or None
+        The option's value.
+    figure_paths : callable
+        The files the verb will write into a folder, ``figure_paths(folder)``.
+    force : bool
+        As ``--force``.
+    parent_must_exist : bool
+        Refuse a folder whose parent does not exist (for a verb that does not create it).
+
+    Raises
+    ------
+    ParameterError
+        If `path` is empty or names a file, or one of the figures may not be written
+        (:func:`~sourceseek.core.outputs.check_output_files`).
+    """
+    refuse_empty("--plot", path, "a folder name")
+    if not path:
+        return None
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise ParameterError(f"--plot {path!r} exists and is not a folder")
+    if parent_must_exist and not folder.parent.is_dir():
+        raise ParameterError(f"--plot {path!r}: its parent folder does not exist")
+    check_output_files(figure_paths(folder), force=force)
+    return folder
 
 
 def add_force_option(p: argparse.ArgumentParser) -> None:

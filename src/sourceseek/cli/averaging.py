@@ -13,16 +13,15 @@ from __future__ import annotations
 from sourceseek.cli._common import (
     add_force_option,
     add_model_options,
+    check_plot_file,
     emit_json,
     model_options,
     number,
     positive_number,
-    refuse_empty,
     warn,
     write_figure,
 )
 from sourceseek.core.errors import ParameterError
-from sourceseek.core.outputs import check_output_file
 
 NAME = "averaging"
 HELP = "averaging error of the ESC loop vs omega0: paper's and corrected averaged models"
@@ -53,11 +52,7 @@ def run(args) -> int:
     values, reading = model_options(args)
     if "omega0" in values:
         raise ParameterError("use --omega0 W ... for the dither frequencies, not --set omega0")
-    refuse_empty("--plot", args.plot, "a file name")
-    if args.plot and not args.plot.lower().endswith((".png", ".pdf", ".svg")):
-        raise ParameterError(f"--plot {args.plot!r}: the file must end in .png, .pdf or .svg")
-    if args.plot:
-        check_output_file(args.plot, force=args.force)
+    check_plot_file(args.plot, force=args.force)
     res = averaging_error_sweep(args.field, tuple(args.ic), omega0=args.omega0 or DEFAULT_OMEGA0,
                                 T=args.T, params=args.params, set_values=values, reading=reading)
     for n in res.notes:

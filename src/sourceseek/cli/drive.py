@@ -22,11 +22,11 @@ from pathlib import Path
 
 from sourceseek.cli._common import (
     add_force_option,
+    check_plot_folder,
     emit_json,
     number,
     positive_int,
     positive_number,
-    refuse_empty,
     warn,
 )
 from sourceseek.core.errors import ParameterError, SourceseekError
@@ -90,16 +90,7 @@ def run(args) -> int:
         if w >= nyq:
             raise ParameterError(f"--omega0 {w:g}: above the wheel loop's Nyquist frequency "
                                  f"pi/T_s = {nyq:g} rad/s")
-    plot_dir = None
-    refuse_empty("--plot", args.plot, "a folder name")
-    if args.plot:
-        plot_dir = Path(args.plot)
-        if plot_dir.exists() and not plot_dir.is_dir():
-            raise ParameterError(f"--plot {args.plot!r} exists and is not a folder")
-        from sourceseek.core.outputs import check_output_files
-        from sourceseek.report.sections.drive_study import FIGURES as figures
-        check_output_files((plot_dir / f"{n}.{ext}" for n in figures for ext in ("png", "pdf")),
-                           force=args.force)
+    plot_dir = check_plot_folder(args.plot, _figure_paths, force=args.force)
     res = drive_study(args.omega0, params=args.params, field=args.field, ic=tuple(args.ic),
                       reading=reading, set_values=values, T=args.T, drive=dv,
                       substeps=args.substeps)
@@ -126,6 +117,12 @@ def run(args) -> int:
     else:
         _print(out)
     return 0
+
+
+def _figure_paths(folder: Path) -> list[Path]:
+    from sourceseek.report.sections.drive_study import FIGURES
+
+    return [folder / f"{n}.{ext}" for n in FIGURES for ext in ("png", "pdf")]
 
 
 def _print(out) -> None:

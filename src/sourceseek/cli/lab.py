@@ -17,12 +17,12 @@ from pathlib import Path
 from sourceseek.cli._common import (
     add_force_option,
     add_model_options,
+    check_plot_folder,
     emit_json,
     model_options,
     number,
     positive_int,
     positive_number,
-    refuse_empty,
     warn,
     write_figure,
 )
@@ -90,17 +90,8 @@ def run(args) -> int:
         if args.law == "esc" and val is not None:
             raise ParameterError(f"{opt} applies to --law gradient only (the ESC law uses the "
                                  "measured magnitude, not the gradient estimate)")
-    plot_dir = None
-    refuse_empty("--plot", args.plot, "a folder name")
-    if args.plot:
-        plot_dir = Path(args.plot)
-        if plot_dir.exists() and not plot_dir.is_dir():
-            raise ParameterError(f"--plot {args.plot!r} exists and is not a folder")
-        if not plot_dir.parent.is_dir():
-            raise ParameterError(f"--plot {args.plot!r}: its parent folder does not exist")
-        from sourceseek.core.outputs import check_output_files
-
-        check_output_files(_figure_paths(plot_dir), force=args.force)
+    plot_dir = check_plot_folder(args.plot, _figure_paths, force=args.force,
+                                 parent_must_exist=True)
     region = Region(*args.region) if args.region else Region()
     base = SensorConfig.ideal() if args.ideal_sensors else SensorConfig()
     cfg = base.updated(sign_relation=args.sign_relation or "against",

@@ -17,12 +17,12 @@ from typing import cast
 from sourceseek.cli._common import (
     add_force_option,
     add_model_options,
+    check_plot_file,
     emit_json,
     model_options,
     number,
     positive_int,
     positive_number,
-    refuse_empty,
     warn,
     write_figure,
 )
@@ -79,15 +79,7 @@ def run(args) -> int:
         from sourceseek.core.errors import ParameterError
 
         raise ParameterError("--samples must be at least 2")
-    refuse_empty("--plot", args.plot, "a file name")
-    if args.plot and not args.plot.lower().endswith((".png", ".pdf", ".svg")):
-        from sourceseek.core.errors import ParameterError
-
-        raise ParameterError(f"--plot {args.plot!r}: the file must end in .png, .pdf or .svg")
-    if args.plot:
-        from sourceseek.core.outputs import check_output_file
-
-        check_output_file(args.plot, force=args.force)
+    check_plot_file(args.plot, force=args.force)
     setup = resolve_setup(args.law, args.field, params=args.params, set_values=values,
                           reading=reading)
     horizon = setup.params.T if args.T is None else args.T

@@ -354,13 +354,7 @@ def integrate(
     ParameterError
         On a non-positive horizon, a bad sample count, tolerance or method.
     """
-    T = check_positive("T (horizon)", T)
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
-        raise ParameterError(f"samples must be an integer >= 2, got {samples!r}")
-    check_positive("rtol", rtol)
-    check_positive("atol", atol)
-    if method not in METHODS:
-        raise ParameterError(f"unknown integration method {method!r} ({', '.join(METHODS)})")
+    T = check_run_settings(T, samples, rtol, atol, method)
     ic3 = _check_ic(ic)
     p = compiled.parameter_vector(params)
     x0 = compiled.initial_state((ic3[0], ic3[1], math.radians(ic3[2])), p)
@@ -1126,13 +1120,7 @@ def integrate_batch(
         Failed members are listed in :attr:`Batch.failures` (with time, state
         and cause); the others are kept.
     """
-    T = check_positive("T (horizon)", T)
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
-        raise ParameterError(f"samples must be an integer >= 2, got {samples!r}")
-    check_positive("rtol", rtol)
-    check_positive("atol", atol)
-    if method not in METHODS:
-        raise ParameterError(f"unknown integration method {method!r} ({', '.join(METHODS)})")
+    T = check_run_settings(T, samples, rtol, atol, method)
     ic, P = broadcast_members(compiled, ics, params)
     B = ic.shape[0]
     X0 = initial_states(compiled, ic, P)
@@ -1143,18 +1131,49 @@ def integrate_batch(
                     threads)
     else:
         out = _casadi_members(compiled, X0, P, tgrid, rtol, atol, max_steps, error_estimate)
-    failures = {int(b): _member_error(compiled, out, int(b), X0[b])
-                for b in np.flatnonzero(out["status"] != 0)}
     solver = dict(out["solver"])
     solver.update({"n_steps": out["n_steps"], "n_rhs": out["n_rhs"],
                    "n_rejected": out["n_rejected"], "members": B})
+    return batch_result(compiled, tgrid, ic, P, X0, out, solver, error_estimate=error_estimate,
+                        warnings=tuple(warnings) + tuple(out["warnings"]))
+
+
+def check_run_settings(T: float, samples: int, rtol: float, atol: float,
+                       method: str | None = None) -> float:
+    """Check the horizon, sample count, tolerances (and `method`) of a run; return T as a float.
+
+    Raises
+    ------
+    ParameterError
+        On a non-positive horizon or tolerance, a sample count that is not an integer
+        >= 2, or a `method` not in :data:`METHODS`.
+    """
+    T = check_positive("T (horizon)", T)
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
+        raise ParameterError(f"samples must be an integer >= 2, got {samples!r}")
+    check_positive("rtol", rtol)
+    check_positive("atol", atol)
+    if method is not None and method not in METHODS:
+        raise ParameterError(f"unknown integration method {method!r} ({', '.join(METHODS)})")
+    return T
+
+
+def batch_result(compiled, tgrid: np.ndarray, ic: np.ndarray, P: np.ndarray, X0: np.ndarray,
+                 out: dict[str, Any], solver: dict[str, Any], *, error_estimate: bool,
+                 warnings: Sequence[str] = ()) -> Batch:
+    """The :class:`Batch` of the members run from `X0`, failed members described.
+
+    `out` holds the members' results (``x``, ``status``, the failure times and states,
+    and with `error_estimate` the estimates ``error_estimate``, ``error_position``).
+    """
+    failures = {int(b): _member_error(compiled, out, int(b), X0[b])
+                for b in np.flatnonzero(out["status"] != 0)}
     return Batch(t=tgrid, x=out["x"], ics=ic, p=P, parameter_names=compiled.parameter_names,
                  state_names=compiled.state_names, law=compiled.law, field=compiled.field_name,
                  reading=compiled.reading, failures=MappingProxyType(failures),
                  error_estimate=out.get("error_estimate") if error_estimate else None,
                  error_position_m=out.get("error_position") if error_estimate else None,
-                 solver=MappingProxyType(solver), warnings=tuple(warnings) + tuple(
-                     out["warnings"]))
+                 solver=MappingProxyType(solver), warnings=tuple(warnings))
 
 
 def _casadi_members(compiled, X0, P, tgrid, rtol, atol, max_steps, error_estimate):

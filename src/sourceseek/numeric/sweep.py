@@ -33,13 +33,11 @@ import socket
 import threading
 import time
 from collections.abc import Mapping, Sequence
-from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
 from sourceseek.core.errors import ParameterError, SourceseekError
-from sourceseek.core.params import check_positive
 from sourceseek.numeric import integrators
 from sourceseek.numeric.simulate import (
     DEFAULT_ATOL,
@@ -47,7 +45,9 @@ from sourceseek.numeric.simulate import (
     ERROR_ESTIMATE_FACTOR,
     METHODS,
     Batch,
+    batch_result,
     broadcast_members,
+    check_run_settings,
     error_in_tolerance_units,
     initial_states,
     integrate_batch,
@@ -324,16 +324,10 @@ def sweep(
                              "use method='dop853'")
     if method not in METHODS:  # pragma: no cover - guarded above
         raise ParameterError(f"unknown integration method {method!r}")
-    T = check_positive("T (horizon)", T)
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
-        raise ParameterError(f"samples must be an integer >= 2, got {samples!r}")
-    check_positive("rtol", rtol)
-    check_positive("atol", atol)
+    T = check_run_settings(T, samples, rtol, atol)
     chunk = int(chunk_size or DEFAULT_CHUNK)
     if chunk < 1:
         raise ParameterError(f"chunk_size must be >= 1, got {chunk_size!r}")
-    from sourceseek.numeric.simulate import _member_error
-
     ic, P = broadcast_members(compiled, ics, params)
     B = ic.shape[0]
     X0 = initial_states(compiled, ic, P)
@@ -357,20 +351,14 @@ def sweep(
         client.close()
     wall = time.perf_counter() - start
     out = {k: np.concatenate([part[k] for part in parts]) for k in parts[0]}
-    failures = {int(b): _member_error(compiled, out, int(b), X0[b])
-                for b in np.flatnonzero(out["status"] != 0)}
-    solver = {"method": "dop853", "rtol": rtol, "atol": atol, "wall_time_s": wall,
-              "scheduler": scheduler, "chunks": len(parts), "chunk_size": chunk,
-              "n_steps": out["n_steps"], "n_rhs": out["n_rhs"], "n_rejected": out["n_rejected"],
-              "members": B, "compiled": "on the workers", "trig_mode": spec.trig_mode}
+    solver: dict[str, Any] = {
+        "method": "dop853", "rtol": rtol, "atol": atol, "wall_time_s": wall,
+        "scheduler": scheduler, "chunks": len(parts), "chunk_size": chunk,
+        "n_steps": out["n_steps"], "n_rhs": out["n_rhs"], "n_rejected": out["n_rejected"],
+        "members": B, "compiled": "on the workers", "trig_mode": spec.trig_mode}
     if error_estimate:
         solver["error_reference"] = f"dop853 with rtol, atol / {ERROR_ESTIMATE_FACTOR:g}"
-    return Batch(t=tgrid, x=out["x"], ics=ic, p=P, parameter_names=compiled.parameter_names,
-                 state_names=compiled.state_names, law=compiled.law, field=compiled.field_name,
-                 reading=compiled.reading, failures=MappingProxyType(failures),
-                 error_estimate=out["error_estimate"] if error_estimate else None,
-                 error_position_m=out["error_position"] if error_estimate else None,
-                 solver=MappingProxyType(solver))
+    return batch_result(compiled, tgrid, ic, P, X0, out, solver, error_estimate=error_estimate)
 
 
 def _run_chunk(spec, X0: np.ndarray, P: np.ndarray, tgrid: np.ndarray, rtol: float,

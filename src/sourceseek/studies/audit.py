@@ -367,6 +367,22 @@ def _model_reading(r: Mapping[str, str], law: str) -> Reading:
     return Reading(**d).resolved(law)
 
 
+def _each_reading(law: str, judge, evidence: list[Evidence] | None = None, *,
+                  ts: bool = False) -> tuple[list[Evidence], list]:
+    """``(evidence, outcomes)`` of a claim judged under every reading of `law`, in order.
+
+    ``judge(r, rd, lab, evidence)`` appends the evidence under reading `r` (the model's
+    reading `rd`, labelled `lab`) to `evidence` (a new list unless given) and says whether
+    the claim holds under it; with `ts` the readings include the settling-time definitions
+    (:func:`_universe`).
+    """
+    evidence = [] if evidence is None else evidence
+    outcomes = []
+    for r in _universe(law, ts=ts):
+        outcomes.append((r, judge(r, _model_reading(r, law), _label(r), evidence)))
+    return evidence, outcomes
+
+
 def _fmt_ic(ic) -> str:
     return f"from ({ic[0]:g}, {ic[1]:g}, {ic[2]:g} deg)"
 
@@ -441,13 +457,13 @@ def _prop1(claim: Claim, ctx: AuditContext) -> ClaimResult:
     ics = dist.draw(sz.n_global)
     gains = R.random_gains(sz.n_global, seed=dist.seed + 1)
     base = ctx.pset("grad_quadratic_b", vary=("k1", "k2"))
-    evidence, outcomes = [], []
+    evidence: list[Evidence] = []
     for fname in _PROP1_FIELDS:
         H = get_field(fname).hessian()
         eig = [float(e) for e in H.subs({}).eigenvals()]
         evidence.append(Evidence(f"largest Hessian eigenvalue of J = {fname}", max(eig), "1/m^2"))
-    for r in _universe("gradient"):
-        rd = _model_reading(r, "gradient")
+
+    def judge(r, rd, lab, evidence) -> bool:
         proof = prove("prop1", rd)
         steps_ok = all(proof.step(s).ok for s in ("V_dot", "M_on_set", "conclusion"))
         worst, n_fail, n_miss, n = 0.0, 0, 0, 0
@@ -464,7 +480,6 @@ def _prop1(claim: Claim, ctx: AuditContext) -> ClaimResult:
                     n_miss += 1
                 assert rec.d_final is not None  # set for every completed run
                 worst = max(worst, rec.d_final / rec.d0)
-        lab = _label(r)
         evidence += [
             Evidence("proof steps V_dot, M_on_set, conclusion verified", steps_ok, "", lab),
             Evidence("runs (random initial conditions x random gains x fields)", n, "", lab),
@@ -472,7 +487,9 @@ def _prop1(claim: Claim, ctx: AuditContext) -> ClaimResult:
             Evidence("runs that did not reach the T_s ball", n_miss, "", lab),
             Evidence("largest final distance / initial distance", worst, "1", lab),
         ]
-        outcomes.append((r, steps_ok and n_fail == 0 and n_miss == 0))
+        return steps_ok and n_fail == 0 and n_miss == 0
+
+    evidence, outcomes = _each_reading("gradient", judge, evidence)
     evidence.append(Evidence("horizon", sz.prop1_T, "s"))
     evidence.append(Evidence("gain range (log-uniform)", f"[{R.GAIN_RANGE[0]:g}, "
                              f"{R.GAIN_RANGE[1]:g}]", ""))
@@ -493,8 +510,7 @@ def _prop1_V(claim: Claim, ctx: AuditContext) -> ClaimResult:
     from sourceseek.symbolic.lyapunov import prop1_lyapunov
     from sourceseek.symbolic.model import embedded_closed_loop
 
-    evidence, outcomes = [], []
-    for r in _universe("gradient"):
+    def judge(r, rd, lab, evidence) -> bool:
         fld = get_field("quadratic")
         loop = embedded_closed_loop(fld, _model_reading(r, "gradient"))
         V = prop1_lyapunov(loop)
@@ -524,7 +540,9 @@ def _prop1_V(claim: Claim, ctx: AuditContext) -> ClaimResult:
         evidence.append(Evidence(f"smallest V at {PROP1_V_POINTS} seeded points of "
                                  f"[-{b:g}, {b:g}]^2 x S^1 (seed {PROP1_V_SEED})", off, "",
                                  _label(r)))
-        outcomes.append((r, ok))
+        return ok
+
+    evidence, outcomes = _each_reading("gradient", judge)
     return _result(claim, outcomes, evidence, evidence[:1])
 
 
@@ -560,21 +578,20 @@ def _panel_runs(ctx: AuditContext, name: str, rd: Reading, law: str = "gradient"
 
 def _converges(sets: Sequence[str]):
     def run(claim: Claim, ctx: AuditContext) -> ClaimResult:
-        evidence, outcomes = [], []
-        for r in _universe("gradient"):
-            rd = _model_reading(r, "gradient")
+        def judge(r, rd, lab, evidence) -> bool:
             recs = [rec for name in sets for rec in _panel_runs(ctx, name, rd)[1]]
             failed = [rec for rec in recs if not rec.ok]
             missed = [rec for rec in recs if rec.ok and not rec.reached("settle")]
             worst = max((rec.d_final / rec.d0 for rec in recs if rec.ok), default=math.nan)
-            lab = _label(r)
             evidence += [Evidence("runs", len(recs), "", lab),
                          Evidence("runs that failed to integrate", len(failed), "", lab),
                          Evidence("runs that did not reach the T_s ball", len(missed), "", lab),
                          Evidence("largest final distance / initial distance", worst, "1", lab),
                          Evidence("largest T_s (settle)", max(rec.ts("settle") for rec in recs),
                                   "s", lab)]
-            outcomes.append((r, not failed and not missed))
+            return not failed and not missed
+
+        evidence, outcomes = _each_reading("gradient", judge)
         head = [e for e in evidence if e.what.startswith("largest final")]
         return _result(claim, outcomes, evidence, head)
     return run
@@ -588,10 +605,7 @@ def _panel_order_ok(t_caption: Sequence[float], ts: Sequence[float]) -> bool:
 
 def _running_times(sets: Sequence[str]):
     def run(claim: Claim, ctx: AuditContext) -> ClaimResult:
-        evidence, outcomes = [], []
-        for r in _universe("gradient", ts=True):
-            rd = _model_reading(r, "gradient")
-            lab = _label(r)
+        def judge(r, rd, lab, evidence) -> bool:
             t_cap, ts_max = [], []
             for name in sets:
                 ps, recs = _panel_runs(ctx, name, rd)
@@ -605,7 +619,9 @@ def _running_times(sets: Sequence[str]):
             evidence.append(Evidence("every robot reaches the T_s ball within t", within, "", lab))
             evidence.append(Evidence("panels in the order of t are in the order of T_s", ordered,
                                      "", lab))
-            outcomes.append((r, within and ordered))
+            return within and ordered
+
+        evidence, outcomes = _each_reading("gradient", judge, ts=True)
         d0 = _label(_universe("gradient", ts=True)[0])
         head = [e for e in evidence if e.reading == d0 and "largest T_s" in e.what]
         return _result(claim, outcomes, evidence, head)
@@ -617,10 +633,8 @@ def _boxplot(set_name: str, parameter: str, values: Sequence[float], sign: int):
         sz = ctx.sizes
         ics = R.get_distribution("gradient_quadratic").draw(sz.n_random)
         base = ctx.pset(set_name, vary=(parameter,))
-        evidence, outcomes = [], []
-        for r in _universe("gradient", ts=True):
-            rd = _model_reading(r, "gradient")
-            lab = _label(r)
+
+        def judge(r, rd, lab, evidence) -> bool:
             xs, ys = [], []
             for v in values:
                 recs = R.run_many("gradient", base.field, base.with_values(**{parameter: v}), ics,
@@ -633,7 +647,9 @@ def _boxplot(set_name: str, parameter: str, values: Sequence[float], sign: int):
             rho, p = _spearman(xs, ys)
             evidence.append(Evidence(f"Spearman rho({parameter}, T_s)", rho, "", lab))
             evidence.append(Evidence("p-value", p, "", lab))
-            outcomes.append((r, math.isfinite(rho) and np.sign(rho) == sign and p < ALPHA))
+            return bool(math.isfinite(rho) and np.sign(rho) == sign and p < ALPHA)
+
+        evidence, outcomes = _each_reading("gradient", judge, ts=True)
         evidence.append(Evidence("initial conditions per value", sz.n_random, ""))
         head = [e for e in evidence if e.what.startswith("Spearman")][:2]
         return _result(claim, outcomes, evidence, head)
@@ -641,10 +657,7 @@ def _boxplot(set_name: str, parameter: str, values: Sequence[float], sign: int):
 
 
 def _cubic_gain_effect(claim: Claim, ctx: AuditContext) -> ClaimResult:
-    evidence, outcomes = [], []
-    for r in _universe("gradient", ts=True):
-        rd = _model_reading(r, "gradient")
-        lab = _label(r)
+    def judge(r, rd, lab, evidence) -> bool:
         panels = {name: _panel_runs(ctx, name, rd) for name in _GRAD_CUBIC}
         ok = True
         for (na, (pa, ra)), (nb, (pb, rb)) in itertools.combinations(panels.items(), 2):
@@ -661,7 +674,9 @@ def _cubic_gain_effect(claim: Claim, ctx: AuditContext) -> ClaimResult:
             ok = ok and wins == len(fast)
             evidence.append(Evidence(f"initial conditions with T_s({fn}) < T_s({sn}) ({k} varied)",
                                      wins, f"of {len(fast)}", lab))
-        outcomes.append((r, ok))
+        return ok
+
+    evidence, outcomes = _each_reading("gradient", judge, ts=True)
     head = [e for e in evidence if e.reading == _label(_universe("gradient", ts=True)[0])]
     return _result(claim, outcomes, evidence, head)
 
@@ -674,10 +689,7 @@ def _esc_seeks(set_name: str):
     def run(claim: Claim, ctx: AuditContext) -> ClaimResult:
         ps = ctx.pset(set_name)
         ics = R.paper_ics(ps)
-        evidence, outcomes = [], []
-        for r in _universe("esc"):
-            rd = _model_reading(r, "esc")
-            lab = _label(r)
+        def judge(r, rd, lab, evidence) -> bool:
             ok = True
             for ic in ics:
                 rec = R.simulate_run("esc", ps.field, ps, ic, reading=rd, T=ps.T)
@@ -690,7 +702,9 @@ def _esc_seeks(set_name: str):
                     evidence.append(Evidence(f"{_fmt_ic(ic)}: integration failed ({rec.status}) "
                                              "at t", rec.failure_time, "s", lab))
                 ok = ok and rec.reached("settle")
-            outcomes.append((r, ok))
+            return ok
+
+        evidence, outcomes = _each_reading("esc", judge)
         evidence.append(Evidence("horizon", ps.T, "s"))
         head = [e for e in evidence if e.reading == _label(_universe("esc")[0])]
         return _result(claim, outcomes, evidence, head)
@@ -710,26 +724,43 @@ def _sweep_runs(ctx, sweep_name, rd, *, extend: bool):
                        for i, ps in enumerate(sets) for j, ic in enumerate(ics)}
 
 
-def _omega0_slower(sweep_name: str):
+def _sweep_claim(sweep_name: str, judge, *, ts: bool, extend: bool, closing=None):
+    """A claim about the omega0 sweep `sweep_name`, judged under each reading of the ESC law.
+
+    ``judge(r, lab, sets, ics, runs, evidence)`` appends the evidence of reading `r` (labelled
+    `lab`) and says whether the claim holds under it; `runs` holds the sweep's runs by
+    ``(parameter set, initial condition)``, extended to the sweep's cap with `extend`. The
+    readings include the settling-time definitions with `ts`. ``closing(ctx)``, if given,
+    is the evidence after every reading's.
+    """
     def run(claim: Claim, ctx: AuditContext) -> ClaimResult:
-        evidence, outcomes = [], []
-        for r in _universe("esc", ts=True):
-            rd = _model_reading(r, "esc")
-            lab = _label(r)
-            sets, ics, runs = _sweep_runs(ctx, sweep_name, rd, extend=True)
-            ok = True
-            for j, ic in enumerate(ics):
-                ts = [runs[i, j].ts(r[_TS_KEY]) for i in range(len(sets))]
-                for i, ps in enumerate(sets):
-                    evidence.append(Evidence(f"{_fmt_ic(ic)}: T_s at omega0 = {ps['omega0']:g} "
-                                             f"rad/s (horizon {runs[i, j].T:g} s)", ts[i], "s",
-                                             lab))
-                ok = ok and _strictly_increasing(ts)
-            outcomes.append((r, ok))
-        evidence.append(Evidence("longest horizon a run is extended to",
-                                 R.sweep_extension_cap(sweep_name, quick=ctx.quick), "s"))
+        def each(r, rd, lab, evidence) -> bool:
+            sets, ics, runs = _sweep_runs(ctx, sweep_name, rd, extend=extend)
+            return judge(r, lab, sets, ics, runs, evidence)
+
+        evidence, outcomes = _each_reading("esc", each, ts=ts)
+        if closing is not None:
+            evidence.extend(closing(ctx))
         return _result(claim, outcomes, evidence, _sweep_headline(evidence, outcomes))
     return run
+
+
+def _omega0_slower(sweep_name: str):
+    def closing(ctx: AuditContext) -> list[Evidence]:
+        return [Evidence("longest horizon a run is extended to",
+                         R.sweep_extension_cap(sweep_name, quick=ctx.quick), "s")]
+    return _sweep_claim(sweep_name, _slower, ts=True, extend=True, closing=closing)
+
+
+def _slower(r, lab, sets, ics, runs, evidence) -> bool:
+    ok = True
+    for j, ic in enumerate(ics):
+        ts = [runs[i, j].ts(r[_TS_KEY]) for i in range(len(sets))]
+        for i, ps in enumerate(sets):
+            evidence.append(Evidence(f"{_fmt_ic(ic)}: T_s at omega0 = {ps['omega0']:g} "
+                                     f"rad/s (horizon {runs[i, j].T:g} s)", ts[i], "s", lab))
+        ok = ok and _strictly_increasing(ts)
+    return ok
 
 
 def _sweep_headline(evidence, outcomes):
@@ -742,58 +773,46 @@ def _sweep_headline(evidence, outcomes):
 
 
 def _omega0_oscillations(sweep_name: str):
-    def run(claim: Claim, ctx: AuditContext) -> ClaimResult:
-        evidence, outcomes = [], []
-        for r in _universe("esc"):
-            rd = _model_reading(r, "esc")
-            lab = _label(r)
-            sets, ics, runs = _sweep_runs(ctx, sweep_name, rd, extend=False)
-            ok = True
-            for j, ic in enumerate(ics):
-                amp = []
-                for i, ps in enumerate(sets):
-                    rec = runs[i, j]
-                    a = rec.oscillation if rec.ok and rec.oscillation is not None else math.nan
-                    amp.append(a)
-                    evidence.append(Evidence(f"{_fmt_ic(ic)}: mean |z - zbar| at omega0 = "
-                                             f"{ps['omega0']:g} rad/s", a, "m", lab))
-                ok = ok and all(math.isfinite(a) for a in amp) and _strictly_decreasing(amp)
-            outcomes.append((r, ok))
-        return _result(claim, outcomes, evidence, _sweep_headline(evidence, outcomes))
-    return run
+    return _sweep_claim(sweep_name, _oscillations_smaller, ts=False, extend=False)
+
+
+def _oscillations_smaller(r, lab, sets, ics, runs, evidence) -> bool:
+    ok = True
+    for j, ic in enumerate(ics):
+        amp = []
+        for i, ps in enumerate(sets):
+            rec = runs[i, j]
+            a = rec.oscillation if rec.ok and rec.oscillation is not None else math.nan
+            amp.append(a)
+            evidence.append(Evidence(f"{_fmt_ic(ic)}: mean |z - zbar| at omega0 = "
+                                     f"{ps['omega0']:g} rad/s", a, "m", lab))
+        ok = ok and all(math.isfinite(a) for a in amp) and _strictly_decreasing(amp)
+    return ok
 
 
 def _omega0_running_times(sweep_name: str):
-    def run(claim: Claim, ctx: AuditContext) -> ClaimResult:
-        evidence, outcomes = [], []
-        for r in _universe("esc", ts=True):
-            rd = _model_reading(r, "esc")
-            lab = _label(r)
-            sets, ics, runs = _sweep_runs(ctx, sweep_name, rd, extend=False)
-            within, ordered = True, True
-            for j, ic in enumerate(ics):
-                ts = [runs[i, j].ts(r[_TS_KEY]) for i in range(len(sets))]
-                for i, ps in enumerate(sets):
-                    evidence.append(Evidence(f"{_fmt_ic(ic)}: T_s at omega0 = {ps['omega0']:g} "
-                                             f"rad/s (caption t = {ps.T:g} s)", ts[i], "s", lab))
-                within = within and all(runs[i, j].reached("settle") for i in range(len(sets)))
-                ordered = ordered and _panel_order_ok([ps.T for ps in sets], ts)
-            evidence.append(Evidence("every robot reaches the T_s ball within its t", within, "",
-                                     lab))
-            evidence.append(Evidence("order of T_s is the order of t", ordered, "", lab))
-            outcomes.append((r, within and ordered))
-        return _result(claim, outcomes, evidence, _sweep_headline(evidence, outcomes))
-    return run
+    return _sweep_claim(sweep_name, _running_times_ordered, ts=True, extend=False)
+
+
+def _running_times_ordered(r, lab, sets, ics, runs, evidence) -> bool:
+    within, ordered = True, True
+    for j, ic in enumerate(ics):
+        ts = [runs[i, j].ts(r[_TS_KEY]) for i in range(len(sets))]
+        for i, ps in enumerate(sets):
+            evidence.append(Evidence(f"{_fmt_ic(ic)}: T_s at omega0 = {ps['omega0']:g} "
+                                     f"rad/s (caption t = {ps.T:g} s)", ts[i], "s", lab))
+        within = within and all(runs[i, j].reached("settle") for i in range(len(sets)))
+        ordered = ordered and _panel_order_ok([ps.T for ps in sets], ts)
+    evidence.append(Evidence("every robot reaches the T_s ball within its t", within, "", lab))
+    evidence.append(Evidence("order of T_s is the order of t", ordered, "", lab))
+    return within and ordered
 
 
 def _box_w(claim: Claim, ctx: AuditContext) -> ClaimResult:
     sz = ctx.sizes
     ics = R.get_distribution("esc_quadratic").draw(sz.n_box_w)
     base = ctx.pset("esc_box_w", vary=("omega0",))
-    evidence, outcomes = [], []
-    for r in _universe("esc", ts=True):
-        rd = _model_reading(r, "esc")
-        lab = _label(r)
+    def judge(r, rd, lab, evidence) -> bool:
         xs, ys = [], []
         for w in sz.box_w_omega0:
             recs = R.run_many("esc", base.field, base.with_values(omega0=w), ics, reading=rd,
@@ -807,7 +826,9 @@ def _box_w(claim: Claim, ctx: AuditContext) -> ClaimResult:
         rho, p = _spearman(xs, ys)
         evidence.append(Evidence("Spearman rho(omega0, T_s)", rho, "", lab))
         evidence.append(Evidence("p-value", p, "", lab))
-        outcomes.append((r, math.isfinite(rho) and rho > 0 and p < ALPHA))
+        return math.isfinite(rho) and rho > 0 and p < ALPHA
+
+    evidence, outcomes = _each_reading("esc", judge, ts=True)
     evidence += [Evidence("initial conditions per omega0", sz.n_box_w, ""),
                  Evidence("horizon", sz.box_w_T, "s"), Evidence("a", base["a"], "m")]
     head = [e for e in evidence if e.what.startswith("Spearman")]
@@ -822,10 +843,7 @@ def _prop2_simulation(claim: Claim, ctx: AuditContext) -> ClaimResult:
     sets = R.sweep_parameter_sets("esc_quadratic_omega0", ctx.set_values, quick=ctx.quick)
     sets = [ps.with_horizon(min(ps.T, R.PROP2_HORIZON_CAP)) for ps in sets
             if ps["omega0"] >= R.PROP2_MIN_OMEGA0]
-    evidence, outcomes = [], []
-    for r in _universe("esc"):
-        rd = _model_reading(r, "esc")
-        lab = _label(r)
+    def judge(r, rd, lab, evidence) -> bool:
         ok = True
         for ps in sets:
             recs = R.run_many("esc", "quadratic", ps, ics, reading=rd, T=ps.T)
@@ -837,7 +855,9 @@ def _prop2_simulation(claim: Claim, ctx: AuditContext) -> ClaimResult:
             last = ps is sets[-1]
             if last:
                 ok = worst <= TS_FRACTION
-        outcomes.append((r, ok))
+        return ok
+
+    evidence, outcomes = _each_reading("esc", judge)
     evidence.append(Evidence("initial conditions near the source", sz.n_near, ""))
     d0 = _label(outcomes[0][0])
     head = [e for e in evidence if e.reading == d0][-1:]
@@ -879,21 +899,21 @@ def _appendix_matrix(claim: Claim, ctx: AuditContext) -> ClaimResult:
     from sourceseek.symbolic.averaging import appendix_steps
 
     rows = ("matrix_z1_tilde_avg", "matrix_z2_tilde_avg", "matrix_z5", "matrix_z6")
-    evidence, outcomes = [], []
     seen: dict[tuple, list] = {}
-    for r in _universe("esc"):
-        rd = _model_reading(r, "esc")
+
+    def judge(r, rd, lab, evidence) -> bool:
         key = (rd.grad_perp, rd.dither_amplitude)  # the derivation has no initial state
         if key not in seen:
             seen[key] = appendix_steps(rd)
         steps = {s.id: s for s in seen[key]}
         failed = [s.id for s in seen[key] if s.status == "failed"]
         ok = all(steps[i].status == "verified" for i in rows)
-        lab = _label(r)
         evidence.append(Evidence("rows of the final matrix that follow", sum(
             steps[i].status == "verified" for i in rows), f"of {len(rows)}", lab))
         evidence.append(Evidence("Appendix steps that fail", ", ".join(failed) or "none", "", lab))
-        outcomes.append((r, ok))
+        return ok
+
+    evidence, outcomes = _each_reading("esc", judge)
     head = [e for e in evidence if e.what.startswith("rows")][:2]
     return _result(claim, outcomes, evidence, head)
 
@@ -902,10 +922,7 @@ def _averaged_system(claim: Claim, ctx: AuditContext) -> ClaimResult:
     from sourceseek.studies.averaging_error import DEFAULT_OMEGA0, averaging_error_sweep
 
     omegas = DEFAULT_OMEGA0
-    evidence, outcomes = [], []
-    for r in _universe("esc"):
-        rd = _model_reading(r, "esc")
-        lab = _label(r)
+    def judge(r, rd, lab, evidence) -> bool:
         res = averaging_error_sweep("quadratic", omega0=omegas, reading=rd,
                                     set_values=dict(ctx.set_values))
         errs = [e for e in res.error_paper if e is not None]
@@ -919,7 +936,9 @@ def _averaged_system(claim: Claim, ctx: AuditContext) -> ClaimResult:
             Evidence("order of the corrected (phase-locked) model", res.order_corrected_tail,
                      "", lab),
         ]
-        outcomes.append((r, res.verdict_paper.startswith("tends to zero")))
+        return res.verdict_paper.startswith("tends to zero")
+
+    evidence, outcomes = _each_reading("esc", judge)
     evidence.append(Evidence("omega0 values", ", ".join(f"{w:g}" for w in omegas), "rad/s"))
     head = [e for e in evidence if e.reading == _label(outcomes[0][0])][:2]
     return _result(claim, outcomes, evidence, head)
@@ -991,12 +1010,10 @@ def _fan_concave(claim: Claim, ctx: AuditContext) -> ClaimResult:
 def _lab_omega0(claim: Claim, ctx: AuditContext) -> ClaimResult:
     from sourceseek.studies.lab import LabResult, monte_carlo
 
-    evidence, outcomes = [], []
     params = {k: v for k, v in ctx.set_values.items() if k != "omega0"} or None
     studies: dict[tuple, LabResult] = {}
-    for r in _universe("esc", ts=True):
-        rd = _model_reading(r, "esc")
-        lab = _label(r)
+
+    def judge(r, rd, lab, evidence) -> bool:
         rk = tuple(sorted(rd.to_dict().items()))
         if rk not in studies:
             studies[rk] = monte_carlo("esc", runs=R.LAB_RUNS, seed=R.LAB_SEED, reading=rd,
@@ -1012,7 +1029,9 @@ def _lab_omega0(claim: Claim, ctx: AuditContext) -> ClaimResult:
         rho, p = _spearman(xs, ys)
         evidence += [Evidence("Spearman rho(omega0, T_s)", rho, "", lab),
                      Evidence("p-value", p, "", lab)]
-        outcomes.append((r, math.isfinite(rho) and rho > 0 and p < ALPHA))
+        return math.isfinite(rho) and rho > 0 and p < ALPHA
+
+    evidence, outcomes = _each_reading("esc", judge, ts=True)
     evidence += [Evidence("runs per omega0 (sourceseek.studies.lab.monte_carlo)", R.LAB_RUNS, ""),
                  Evidence("seed", R.LAB_SEED, "")]
     head = [e for e in evidence if e.what.startswith("Spearman")][:2]
@@ -1025,12 +1044,10 @@ def _drive_limit(claim: Claim, ctx: AuditContext) -> ClaimResult:
     ran = tuple(SWEEPS["esc_experiment_omega0"].values)
     above = R.DRIVE_ABOVE_LIMIT_OMEGA0
     assert min(above) > NEXUS_DITHER_LIMIT >= max(ran)
-    evidence, outcomes = [], []
     studies: dict[tuple, DriveStudyResult] = {}
     sv = {k: v for k, v in ctx.set_values.items() if k != "omega0"}
-    for r in _universe("esc"):
-        rd = _model_reading(r, "esc")
-        lab = _label(r)
+
+    def judge(r, rd, lab, evidence) -> bool:
         rk = tuple(sorted(rd.to_dict().items()))
         if rk not in studies:
             studies[rk] = drive_study(list(ran + above), reading=rd, set_values=sv)
@@ -1044,7 +1061,9 @@ def _drive_limit(claim: Claim, ctx: AuditContext) -> ClaimResult:
                                      conv[k], "", lab))
             evidence.append(Evidence(f"peak commanded wheel speed at omega0 = {k:g} rad/s",
                                      out.wheel_speed_peak[k], "rad/s", lab))
-        outcomes.append((r, ok_ran and fail_above))
+        return ok_ran and fail_above
+
+    evidence, outcomes = _each_reading("esc", judge)
     lim = next(iter(studies.values())).limits
     evidence.append(Evidence("wheel speed limit of the drive model", lim["wheel_speed_limit"],
                              "rad/s"))

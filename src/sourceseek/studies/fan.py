@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from fractions import Fraction
 from functools import lru_cache
 
@@ -138,6 +138,14 @@ def airflow_field(fit: FanFit = FAN_FIT) -> sp.Matrix:
     return sp.Matrix([J * (S.z1 - c1) / dist, J * (S.z2 - c2) / dist])
 
 
+class _FieldsDict:
+    """``to_dict`` of a dataclass whose JSON is its fields, by name, in order."""
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready."""
+        return asdict(self)  # type: ignore[call-overload]
+
+
 @dataclass(frozen=True)
 class CriticalCircle:
     """A circle d = d* about the fan on which grad J = 0.
@@ -176,7 +184,7 @@ class CriticalCircle:
 
 
 @dataclass(frozen=True)
-class Interval:
+class Interval(_FieldsDict):
     """A range of distances [m] on which v is monotone in d.
 
     Attributes
@@ -195,14 +203,9 @@ class Interval:
     trend: str
     upwind_is_gradient: bool
 
-    def to_dict(self) -> dict[str, object]:
-        """JSON-ready."""
-        return {"d_lo": self.d_lo, "d_hi": self.d_hi, "trend": self.trend,
-                "upwind_is_gradient": self.upwind_is_gradient}
-
 
 @dataclass(frozen=True)
-class Release:
+class Release(_FieldsDict):
     """Where projected gradient ascent on J = v takes a robot released at d0.
 
     Attributes
@@ -222,11 +225,6 @@ class Release:
     direction: str
     d_final: float | None
     outcome: str
-
-    def to_dict(self) -> dict[str, object]:
-        """JSON-ready."""
-        return {"d0": self.d0, "direction": self.direction, "d_final": self.d_final,
-                "outcome": self.outcome}
 
 
 @dataclass(frozen=True)
@@ -435,7 +433,7 @@ def release_outcomes(d0s: Sequence[float], fit: FanFit = FAN_FIT) -> list[Releas
 
 
 @dataclass(frozen=True)
-class SimulatedRelease:
+class SimulatedRelease(_FieldsDict):
     """One run of :func:`simulate_releases`: the closed loop released at d0 with a heading.
 
     Attributes
@@ -464,12 +462,6 @@ class SimulatedRelease:
     left_active_area: bool
     failed: bool
     t_end: float | None
-
-    def to_dict(self) -> dict[str, object]:
-        """JSON-ready."""
-        return {"d0": self.d0, "theta0_deg": self.theta0_deg, "d_final": self.d_final,
-                "d_min_reached": self.d_min_reached, "left_active_area": self.left_active_area,
-                "failed": self.failed, "t_end": self.t_end}
 
 
 def simulate_releases(

@@ -80,6 +80,27 @@ def plain(expr):
     return expr.xreplace(reps2)
 
 
+#: The paper's notation of the symbols :func:`to_latex` does not spell by rule.
+_LATEX_NAMES: dict[str, str] = {
+    "J_star": "J^{*}",
+    "theta_tilde": r"\tilde\theta",
+    "theta_star": r"\theta^{*}",
+    "omega0": r"\omega_0",
+    "theta_tilde_avg": r"\tilde\theta_{\mathrm{avg}}",
+    "etabar": r"\bar\eta",
+    "S_0": r"\sin\psi_0",
+    "C_0": r"\cos\psi_0",
+    **{name: tex for i in "12" for name, tex in (
+        (f"z{i}_star", f"z_{i}^{{*}}"),
+        (f"C_z{i}", f"C_{{z_{i}}}"),
+        (f"z{i}_tilde", rf"\tilde z_{i}"),
+        (f"z{i}_tilde_avg", rf"\tilde z_{{{i},\mathrm{{avg}}}}"),
+        (f"zbar{i}", rf"\bar z_{i}"),
+        (f"zbar{i}_0", rf"\bar z_{i}(0)"),
+    )},
+}
+
+
 def to_latex(expr) -> str:
     """LaTeX of `expr` in the paper's notation (derivatives of J as J_{z_1} ...)."""
     x = plain(expr)
@@ -89,32 +110,8 @@ def to_latex(expr) -> str:
         if n.startswith("J_z"):
             sub = n[2:].replace("z1", "z_1").replace("z2", "z_2")
             names[s] = f"J_{{{sub}}}"
-        elif n == "J_star":
-            names[s] = "J^{*}"
-        elif n in ("z1_star", "z2_star"):
-            names[s] = f"z_{n[1]}^{{*}}"
-        elif n in ("C_z1", "C_z2"):
-            names[s] = f"C_{{z_{n[-1]}}}"
-        elif n in ("z1_tilde", "z2_tilde"):
-            names[s] = rf"\tilde z_{n[1]}"
-        elif n == "theta_tilde":
-            names[s] = r"\tilde\theta"
-        elif n == "theta_star":
-            names[s] = r"\theta^{*}"
-        elif n == "omega0":
-            names[s] = r"\omega_0"
-        elif n in ("z1_tilde_avg", "z2_tilde_avg"):
-            names[s] = rf"\tilde z_{{{n[1]},\mathrm{{avg}}}}"
-        elif n == "theta_tilde_avg":
-            names[s] = r"\tilde\theta_{\mathrm{avg}}"
-        elif n in ("zbar1", "zbar2"):
-            names[s] = rf"\bar z_{n[-1]}"
-        elif n in ("zbar1_0", "zbar2_0"):
-            names[s] = rf"\bar z_{n[4]}(0)"
-        elif n == "etabar":
-            names[s] = r"\bar\eta"
-        elif n in ("S_0", "C_0"):
-            names[s] = r"\sin\psi_0" if n == "S_0" else r"\cos\psi_0"
+        elif n in _LATEX_NAMES:
+            names[s] = _LATEX_NAMES[n]
         elif len(n) == 2 and n[0] in "zkcQI" and n[1].isdigit():
             names[s] = f"{n[0]}_{n[1]}"
     return sp.latex(x, symbol_names=names)
