@@ -358,3 +358,41 @@ def test_full_disk_on_the_report_folder(tiny_disk, tmp_path):
     assert "No space left on device" in lines[-1] or "no space left" in lines[-1], err
     assert "Traceback" not in err
     assert list(tiny_disk.iterdir()) == []  # nothing half-written
+
+
+@pytest.mark.parametrize("field, region, expected", [
+    # undefined for z1 < -6: no hypothesis about the plane can hold
+    ("-(z1+3)**2-z2**2+sqrt(z1+6)", None, "fails"),
+    # undefined on the left half of this box
+    ("-z1**2-z2**2+sqrt(z1)", ("-1", "1", "-1", "1"), "fails"),
+    # a kink on z1 = 0: not twice differentiable on the plane
+    ("-abs(z1)-z2**2", None, "fails"),
+    # log needs z1 > 0
+    ("-z1**2-z2**2+log(z1)", None, "fails"),
+])
+def test_a_field_is_checked_only_where_it_is_defined(field, region, expected):
+    from sourceseek.studies.claims import check_field
+
+    res = check_field(field, tuple(float(x) for x in region) if region else None)
+    for name in ("vdot_nonpositive", "strictly_concave", "unique_critical_point"):
+        r = res.checks[name]
+        assert r.status == expected, (name, r.status, r.detail)
+        assert r.witness is not None and "J is" in r.detail
+
+
+def test_a_kink_outside_the_region_does_not_stop_the_check():
+    from sourceseek.studies.claims import check_field
+
+    res = check_field("-abs(z1)-z2**2", (1.0, 2.0, 1.0, 2.0))
+    assert res.checks["vdot_nonpositive"].status == "holds"
+    # on the box J = -z1 - z2**2 is affine in z1: not strictly concave, by its definition
+    assert res.checks["strictly_concave"].status == "fails"
+
+
+def test_abs_in_check_is_one_line_never_a_traceback(tmp_path):
+    code, out, err = run_cli("check", "--field", "-abs(z1)-z2**2", "--json", cwd=tmp_path)
+    assert code == 0, err
+    assert "Traceback" not in err and "internal error" not in err
+    import json
+
+    assert json.loads(out)["checks"]["strictly_concave"]["status"] == "fails"

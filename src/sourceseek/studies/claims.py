@@ -7,6 +7,13 @@ hands them, compiled by :mod:`sourceseek.codegen.generate` (NumPy) and
 :mod:`sourceseek.codegen.interval` (ball arithmetic), to the numeric engine
 :mod:`sourceseek.numeric.certify`. Nothing is retyped from the paper.
 
+Scope: by default (no region, interval method) every claim is answered over
+the whole plane (the fan: its active area) and every heading, the default
+region being the inner box of each proof (:mod:`sourceseek.studies.global_checks`:
+exact algebra for polynomial fields, compactification otherwise); each result
+says ``scope="global"``. With a region, or with the grid method, verdicts are
+about the region only (``scope="region"``).
+
 Claims (the keys of ``sourceseek check --json``)
 -------------------------------------------------
 ``vdot_nonpositive``
@@ -27,9 +34,14 @@ Claims (the keys of ``sourceseek check --json``)
     critical set of J, which is computed and classified; every critical point
     that is not a maximizer is reported.
 ``strictly_concave``
-    Hessian negative definite: -J_z1z1 > 0 and det H > 0 (sufficient, not
-    necessary, for strict concavity; a witness with J_z1z1 > 0, J_z2z2 > 0 or
-    det H < 0 also refutes concavity).
+    Strict concavity, by its definition. Proved by a negative definite
+    Hessian (-J_z1z1 > 0 and det H > 0), or, for polynomials, by a negative
+    semidefinite Hessian with J affine on no segment; refuted only by a
+    witness that refutes concavity itself (J_z1z1 > 0, J_z2z2 > 0 or det H < 0)
+    or by an exact midpoint equality on a line where J is affine. ``decided_by``
+    names the test (:mod:`sourceseek.studies.global_checks`).
+``hessian_negative_definite``
+    The sufficient test on its own: -J_z1z1 > 0 and det H > 0.
 ``radially_unbounded``
     -J -> infinity as |z| -> infinity. For polynomials: positive definite
     leading form (proof), a direction of negative leading form (refutation),
@@ -945,6 +957,9 @@ class FieldCheck:
         """The JSON of ``sourceseek check --json``."""
         return {
             "scope": self.scope,
+            "scope_detail": (("the field's whole active area (" + self.field.active_region
+                              + ")" if self.field.d_min is not None else "the whole plane")
+                             if self.scope == "global" else "the region only"),
             "field": self.field.name if self.field.name != "expr" else sp.sstr(self.field.J),
             "expression": sp.sstr(self.field.J),
             "region": self.region.bounds,
@@ -953,6 +968,128 @@ class FieldCheck:
             "checks": {k: v.to_dict() for k, v in self.checks.items()},
             "time_s": round(self.time_s, 4),
         }
+
+
+#: Where the domain of definition is searched for a point outside it, for a global verdict:
+#: boxes [-R, R]^2 (and the region itself), each on a grid of _DOMAIN_GRID^2 points.
+_DOMAIN_RADII = (5.0, 50.0, 500.0, 5000.0)
+_DOMAIN_GRID = 201
+
+
+def domain_violation(fld: Field, region: C.Region, scope: str
+                     ) -> tuple[dict, str] | None:
+    """A point of the scope where J is undefined or not twice differentiable, if one is found.
+
+    The guards of the field (:meth:`~sourceseek.symbolic.fields.Field.domain_guards`: a
+    denominator must not vanish, the argument of a logarithm or fractional power must be
+    positive; :meth:`~sourceseek.symbolic.fields.Field.smoothness_guards`: the argument of
+    ``abs`` must not vanish) are searched on grids over the region and, for a global scope,
+    over growing boxes. A candidate is confirmed exactly (SymPy, 50 digits) before it is
+    returned; a guard that changes sign on the grid vanishes on the segment between the two
+    points (it is continuous where it is defined), and the point of the pair with the smaller
+    value is the witness.
+
+    Parameters
+    ----------
+    fld : Field
+        The field.
+    region : certify.Region
+        The region (the inner box of a global proof).
+    scope : {"global", "region"}
+        Where J must be defined.
+
+    Returns
+    -------
+    (dict, str) or None
+        The witness (``z1``, ``z2``, ``guard``, ``value``, ``confirmed``) and the reason in
+        words; None when no violation was found (which, for an unbounded search, is not a
+        proof that there is none: the certification that follows decides).
+    """
+    guards = [(g, k, "domain") for g, k in fld.domain_guards()]
+    guards += [(g, k, "kink") for g, k in fld.smoothness_guards()]
+    if not guards:
+        return None
+    boxes = [(region.z1min, region.z1max, region.z2min, region.z2max)]
+    if scope == "global":
+        boxes += [(-R, R, -R, R) for R in _DOMAIN_RADII]
+    for g, kind, what in guards:
+        g = g.subs(fld.parameters) if getattr(fld, "parameters", None) else g
+        f = numpy_function(g, (S.z1, S.z2))
+        for b in boxes:
+            u = np.linspace(b[0], b[1], _DOMAIN_GRID)
+            v = np.linspace(b[2], b[3], _DOMAIN_GRID)
+            Z1, Z2 = np.meshgrid(u, v, indexing="ij")
+            with np.errstate(all="ignore"):
+                G_ = np.broadcast_to(np.asarray(f(Z1, Z2), dtype=complex), Z1.shape)
+            if scope == "region":
+                inside = np.array([region.contains(float(a), float(c)) for a, c in
+                                   zip(Z1.ravel(), Z2.ravel(), strict=True)]).reshape(Z1.shape)
+            else:  # the whole plane, less the inactive disk of a field with an active area
+                inside = np.ones(Z1.shape, dtype=bool)
+                if region.exclude_center is not None and region.exclude_radius:
+                    xc, yc = region.exclude_center
+                    inside = np.hypot(Z1 - xc, Z2 - yc) >= region.exclude_radius
+            real = np.isfinite(G_.real) & (np.abs(G_.imag) < 1e-12) & inside
+            vals = np.where(real, G_.real, np.nan)
+            if kind == "positive":
+                bad = real & (vals <= 0)
+            else:  # nonzero: an exact zero, or a sign change between grid neighbours
+                bad = real & (vals == 0)
+                for axis in (0, 1):
+                    a_ = np.take(vals, range(vals.shape[axis] - 1), axis=axis)
+                    c_ = np.take(vals, range(1, vals.shape[axis]), axis=axis)
+                    flip = np.zeros(vals.shape, dtype=bool)
+                    sl = [slice(None), slice(None)]
+                    sl[axis] = slice(0, vals.shape[axis] - 1)
+                    flip[tuple(sl)] = (a_ * c_ < 0) & (np.abs(a_) <= np.abs(c_))
+                    sl[axis] = slice(1, vals.shape[axis])
+                    flip2 = np.zeros(vals.shape, dtype=bool)
+                    flip2[tuple(sl)] = (a_ * c_ < 0) & (np.abs(c_) < np.abs(a_))
+                    bad |= flip | flip2
+            if not bad.any():
+                continue
+            i, j = np.argwhere(bad)[0]
+            z1, z2 = float(Z1[i, j]), float(Z2[i, j])
+            exact = sp.N(g.subs({S.z1: sp.Rational(z1), S.z2: sp.Rational(z2)}), 50)
+            val = float(exact) if exact.is_real else float("nan")
+            ok = (exact.is_real and (exact <= 0 if kind == "positive" else True))
+            if kind == "positive" and not ok:
+                continue
+            need = {"positive": "> 0", "nonzero": "!= 0"}[kind]
+            fault = "J is undefined" if what == "domain" else "J has a kink"
+            if kind == "positive" or vals[i, j] == 0:
+                seen = f"{sp.sstr(g)} = {val:.6g} at ({z1:g}, {z2:g})"
+            else:
+                seen = f"it changes sign next to ({z1:g}, {z2:g}), so it vanishes there"
+            why = f"{sp.sstr(g)} {need} is needed ({fault} where it fails), and {seen}"
+            return ({"z1": z1, "z2": z2, "guard": sp.sstr(g), "value": val,
+                     "confirmed": "exact (50 digits)" if kind == "positive" else
+                     "sign change between grid neighbours (continuity)"}, why)
+    return None
+
+
+def _smooth_on(fld: Field, region: C.Region) -> Field:
+    """The field with each kink resolved by its sign on `region`, where none lies in it.
+
+    Called only after :func:`domain_violation` found no kink in the scope: there each
+    ``abs(g)`` is ``s g`` with the constant sign s of g (taken at the region's center),
+    so the hypotheses are certified on a smooth expression equal to J there. Where the
+    sign of g is not constant after all, the certification of that smooth expression
+    would not be about J: such a region has a zero of g, which the search looks for first.
+    """
+    kinks = [g for g, _ in fld.smoothness_guards()]
+    if not kinks:
+        return fld
+    c = {S.z1: sp.Rational((region.z1min + region.z1max) / 2),
+         S.z2: sp.Rational((region.z2min + region.z2max) / 2)}
+    reps = {}
+    for node in sp.preorder_traversal(fld.expr):
+        if isinstance(node, sp.Abs) and node.args[0].free_symbols:
+            sgn = sp.sign(sp.N(node.args[0].subs(dict(fld.parameters)).subs(c), 30))
+            reps[node] = sgn * node.args[0]
+    if not reps or any(v.has(sp.sign, sp.Heaviside, sp.Min, sp.Max) for v in reps.values()):
+        return fld
+    return replace(fld, expr=fld.expr.xreplace(reps))
 
 
 def check_field(fld: Field | str, region: C.Region | Sequence[float] | None = None,
@@ -1006,7 +1143,6 @@ def _check_field(fld, region, method, *, max_boxes, grid_n, reading, claims,
     else:
         reg = make_region(fld, region)
     rd = reading or Reading()
-    fd = field_data(fld)
     if scope is None:
         scope = "global" if region is None and method == "interval" else "region"
     if scope not in C.SCOPES:
@@ -1015,6 +1151,23 @@ def _check_field(fld, region, method, *, max_boxes, grid_n, reading, claims,
         raise ParameterError("a global verdict needs --method interval (a grid never proves)")
     want = list(claims) if claims else [*C.CLAIMS, "quadratic_hypothesis",
                                          "averaged_vdot_nonpositive"]
+    # the hypotheses speak of a twice-differentiable J on the whole scope: a point where J
+    # is undefined or has a kink refutes each of them there, before any certification
+    dom = domain_violation(fld, reg, scope)
+    if dom is not None:
+        witness, why = dom
+        names = [n for n in want if n != "averaged_vdot_nonpositive"]
+        if "strictly_concave" in names and "hessian_negative_definite" not in names:
+            names.insert(names.index("strictly_concave") + 1, "hessian_negative_definite")
+        where = "the whole plane" if scope == "global" else "the region"
+        out_d = {n: C.CheckResult(n, reg, method, "fails", None, witness,
+                                  f"J is not twice differentiable on {where}: {why}",
+                                  time_s=time.perf_counter() - t_all,
+                                  info={"decided_by": "domain of definition"}, scope=scope)
+                 for n in names}
+        return FieldCheck(fld, reg, method, out_d, time.perf_counter() - t_all, scope)
+    fld = _smooth_on(fld, reg)
+    fd = field_data(fld)
     if "hessian_negative_definite" in want:  # computed with strictly_concave
         want = [w for w in want if w != "hessian_negative_definite"]
         if "strictly_concave" not in want:

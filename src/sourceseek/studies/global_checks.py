@@ -89,9 +89,15 @@ def _forms(expr: sp.Expr, k: int | sp.Rational) -> list[sp.Expr]:
 
 
 def exterior_positive(expr: sp.Expr, R: float, *, strict: bool, label: str,
-                      powers: tuple = _POWERS, budget: int = EXTERIOR_BUDGET
-                      ) -> tuple[bool, str]:
+                      powers: tuple = _POWERS, budget: int = EXTERIOR_BUDGET,
+                      multipliers: bool = True) -> tuple[bool, str]:
     """Prove expr > 0 (>= 0) at every point with |z| >= R, by compactification.
+
+    Proving s^k expr > 0 on the closed box s in [0, 1/R] x phi (finitely many
+    boxes, each with a positive lower bound) gives s^k expr >= m > 0, i.e.
+    expr >= m |z|^k there. With `multipliers` (non-polynomials), the sign
+    alone is also tried through the positive factors (1 + |z|^2)^(m/2), which
+    proves the sign but no such growth bound.
 
     Returns
     -------
@@ -117,9 +123,28 @@ def exterior_positive(expr: sp.Expr, R: float, *, strict: bool, label: str,
                               f"proved {'>' if strict else '>='} 0 on s in [0, 1/{R:g}], "
                               f"phi in a full turn ({res.boxes} boxes)")
             tried.append(k)
+    if multipliers and not PL.is_polynomial(expr):
+        # the sign is that of (1 + |z|^2)^(m/2) expr: a positive factor that can cancel a decay
+        for m in (1, 2, 3, 4):
+            e = sp.expand(expr * (1 + S.z1**2 + S.z2**2) ** sp.Rational(m, 2))
+            for q in _forms(e, 0):
+                try:
+                    ifn, nfn = compile_both([q], [_s, _phi])
+                except (TypeError, KeyError, ValueError, NotImplementedError):
+                    continue
+                lab = f"(1 + |z|^2)^({m}/2) ({label})"
+                system = C.InequalitySystem(label, ("s", "phi"), (lab,), (strict,), ifn, nfn,
+                                            {"s": (0.0, s_hi), "phi": C.THETA_RANGE})
+                res = C.interval_inequalities(system, dummy, max_boxes=budget // 4)
+                if res.status == "holds":
+                    return True, (f"{label} {'>' if strict else '>='} 0 for |z| >= {R:g}: with "
+                                  f"z = (cos phi, sin phi)/s, {lab} = {sp.sstr(q)[:160]} proved "
+                                  f"{'>' if strict else '>='} 0 on s in [0, 1/{R:g}], phi in a "
+                                  f"full turn ({res.boxes} boxes)")
     return False, (f"{label}: no exterior proof for |z| >= {R:g} (compactified with s^k, "
-                   f"k in {sorted(set(tried)) or list(powers)}: not proved or not bounded as "
-                   "s -> 0)")
+                   f"k in {sorted(set(tried)) or list(powers)}, and with the factors "
+                   "(1 + |z|^2)^(m/2), m = 1..4, for a non-polynomial: not proved or not "
+                   "bounded as s -> 0)")
 
 
 def _exterior_lower_bound(expr: sp.Expr, R: float, n_s: int = 16, n_phi: int = 128
@@ -164,6 +189,10 @@ def _global_positive(expr: sp.Expr, strict: bool, box_ok: bool, region: C.Region
         cert = PL.nonnegativity_certificate(expr, strict=strict)
         if cert is not None:
             return True, f"{label}: exact: {cert}"
+    else:
+        cert = _structural_positive(expr)
+        if cert is not None:
+            return True, f"{label}: exact: {cert}"
     R = _radius(region)
     if not box_ok:
         return False, f"{label}: not proved on the box"
@@ -171,6 +200,35 @@ def _global_positive(expr: sp.Expr, strict: bool, box_ok: bool, region: C.Region
         return False, f"{label}: the box holds no disk about the origin"
     ok, how = exterior_positive(expr, R, strict=strict, label=label)
     return ok, (f"{label}: proved on the box and {how}" if ok else how)
+
+
+def _structural_positive(expr: sp.Expr) -> str | None:
+    """Whether expr > 0 wherever defined, exactly: a product of positive factors.
+
+    Factors: positive constants; exp of anything real; powers of polynomials with an exact
+    proof of positivity (:func:`polynomial.nonnegativity_certificate`, strict).
+    """
+    try:
+        f = sp.factor(sp.cancel(sp.together(expr)))
+    except (sp.PolynomialError, TypeError, ValueError, NotImplementedError):
+        return None
+    if sp.count_ops(f) > 2000:
+        return None
+    for a in sp.Mul.make_args(f):
+        if a.is_number:
+            if not (a.is_real and a > 0):
+                return None
+            continue
+        base, ex = a.as_base_exp()
+        if base == sp.E:
+            if ex.is_extended_real is False:
+                return None
+            continue
+        if not (ex.is_Rational and PL.is_polynomial(base)
+                and PL.nonnegativity_certificate(base, strict=True) is not None):
+            return None
+    return (f"= {sp.sstr(f)[:200]}: a product of positive constants, exponentials and powers of "
+            "polynomials proved positive")
 
 
 def _rat(x: float) -> sp.Rational:
@@ -208,7 +266,7 @@ def far_hessian_witness(fd: FieldData, region: C.Region) -> dict | None:
             bad = (h[0] > 0) | (h[2] > 0) | (det < 0)
         for i in np.flatnonzero(bad)[:8]:
             p = (float(x[i]), float(y[i]))
-            w = {"z1": p[0], "z2": p[1]}
+            w: dict[str, object] = {"z1": p[0], "z2": p[1]}
             if poly:
                 if not _exact_hessian_refutes(fd, w):
                     continue
@@ -221,9 +279,9 @@ def far_hessian_witness(fd: FieldData, region: C.Region) -> dict | None:
                 if not bool(H[0] > 0 or H[2] > 0 or dd < 0):
                     continue
                 how = f"ball arithmetic at {C.WITNESS_PRECISION} bits"
-            H = [float(v) for v in (h[0][i], h[1][i], h[2][i])]
+            hf = [float(v) for v in (h[0][i], h[1][i], h[2][i])]
             w.update({"quantity": "Hessian", "value": float(det[i]),
-                      "hessian": [[H[0], H[1]], [H[1], H[2]]], "refutes_concavity": True,
+                      "hessian": [[hf[0], hf[1]], [hf[1], hf[2]]], "refutes_concavity": True,
                       "radius": None, "certified": f"{how}: J_z1z1 > 0, J_z2z2 > 0 or det H < 0",
                       "found": f"on the circle |z| = {r:g}, outside the box"})
             return w
@@ -366,8 +424,8 @@ def _affine_witness(fd, region, u, p, base, box_sc) -> C.CheckResult:
     gap = sp.expand(Jv[2] - (Jv[0] + Jv[1]) / 2)
     assert gap == 0  # J is affine on the line: equality at the midpoint, exactly
     H = [sp.expand(h.subs({S.z1: m[0], S.z2: m[1]})) for h in fd.hess]
-    w = {"z1": float(m[0]), "z2": float(m[1]), "points": [[float(a[0]), float(a[1])],
-                                                          [float(b[0]), float(b[1])]],
+    pts = [[float(a[0]), float(a[1])], [float(b[0]), float(b[1])]]
+    w = {"z1": float(m[0]), "z2": float(m[1]), "points": pts,
          "exact": [sp.sstr(m[0]), sp.sstr(m[1])], "quantity": "J(m) - (J(a) + J(b))/2",
          "value": 0.0, "hessian": [[float(H[0]), float(H[1])], [float(H[1]), float(H[2])]],
          "refutes_concavity": False, "refutes_strict_concavity": True,
@@ -375,7 +433,7 @@ def _affine_witness(fd, region, u, p, base, box_sc) -> C.CheckResult:
     return C.CheckResult("strictly_concave", region, "interval", "fails", 0.0, w,
                          f"not strictly concave: J is affine on the line through "
                          f"({sp.sstr(p[0])}, {sp.sstr(p[1])}) in direction ({u[0]}, {u[1]}); at "
-                         f"a = {w['points'][0]}, b = {w['points'][1]} the midpoint gives "
+                         f"a = {pts[0]}, b = {pts[1]} the midpoint gives "
                          "J(m) = (J(a) + J(b))/2 exactly",
                          boxes=box_sc.boxes,
                          info={**base, "decided_by": "affine_segment_midpoint",
@@ -420,6 +478,10 @@ def global_critical_polynomial(fd: FieldData, budget: int) -> dict:
         gg = sp.gcd(g1, g2)
         if gg.total_degree() > 0:
             h = gg.as_expr()
+    if h is not None and h.is_number and h != 0:  # J_z1 or J_z2 a nonzero constant
+        empty = C.CriticalSearch((), complete=True, undecided=(), boxes=0,
+                                 method=f"a component of grad J is the nonzero constant {h}")
+        return {"search": empty, "curve": None, "how": empty.method}
     if h is not None:
         pts = PL.curve_points(h) if h != 0 else [((Fraction(0),) * 2, (Fraction(0),) * 2),
                                                  ((Fraction(1),) * 2, (Fraction(0),) * 2)]
@@ -461,6 +523,8 @@ def _structural_nonpositive(expr: sp.Expr) -> str | None:
             sign *= 1 if a > 0 else -1
             continue
         base, ex = a.as_base_exp()
+        if base == sp.E and ex.is_extended_real is not False:
+            continue  # exp(real) > 0
         if not (ex.is_Integer and (ex % 2 == 0 or base.is_nonnegative)):
             return None
         if not base.is_extended_real and base.is_extended_real is not None:
@@ -545,7 +609,9 @@ def globalize(fd: FieldData, box: dict[str, C.CheckResult], region: C.Region, bu
             out[name] = _global_radial(fd, r, region, poly)
         elif name == "quadratic_hypothesis":
             # an exact identity (holds) or a witness (fails): both are about the whole plane
-            out[name] = replace(r, scope="global") if r.status in ("holds", "fails") else r
+            out[name] = (replace(r, scope="global", info={**r.info, "decided_by": (
+                "exact identity" if r.status == "holds" else "witness")})
+                if r.status in ("holds", "fails") else replace(r, scope="global"))
         else:
             out[name] = r
     return out
@@ -556,12 +622,14 @@ def _global_critical(fd, box, region, budget, poly, concavity) -> dict:
     if poly:
         g = global_critical_polynomial(fd, budget)
         if g.get("curve"):
-            return {"points": [], "curve": g["curve"], "complete": False, "how": g["how"]}
+            return {"points": [], "curve": g["curve"], "complete": False, "how": g["how"],
+                    "test": "exact algebra (common factor of the gradient)"}
         if g["search"] is None:
             return {"points": [], "curve": None, "complete": False, "why": g["why"]}
         cs = g["search"]
         return {"points": [p for p in cs.points if p.certified], "all": list(cs.points),
                 "curve": None, "complete": cs.complete, "how": g["how"],
+                "test": "exact algebra (resultants, real-root isolation)",
                 "undecided": len(cs.undecided)}
     from sourceseek.studies.critical import critical_points
     cs = critical_points(fd.fld, region, "interval", max_boxes=budget, _fd=fd)
@@ -575,7 +643,7 @@ def _global_critical(fd, box, region, budget, poly, concavity) -> dict:
                 f"({len(cs.undecided)} undecided); {cs.method}"}
     sc, _ = concavity()
     if sc.status == "holds" and len(cert) == 1:
-        return {**base, "complete": True,
+        return {**base, "complete": True, "test": "box search + strict concavity",
                 "how": f"on the box: {cs.method}; outside it none, since J is strictly concave "
                        f"on the whole plane ({sc.info.get('decided_by')}), so it has at most "
                        "one critical point"}
@@ -583,10 +651,20 @@ def _global_critical(fd, box, region, budget, poly, concavity) -> dict:
     radial = sp.expand(S.z1 * fd.grad[0] + S.z2 * fd.grad[1])
     ok, how = exterior_positive(-radial, R, strict=True, label="-<grad J, z>")
     if ok:
-        return {**base, "complete": True,
+        return {**base, "complete": True, "test": "box search + compactified exterior",
                 "how": f"on the box: {cs.method}; outside |z| >= {R:g}, none: {how}"}
+    # look further out: a larger box may hold a second critical point (a refutation)
+    from sourceseek.studies.claims import make_region
+    big = make_region(fd.fld, [8.0 * b for b in region.bounds])
+    cs2 = critical_points(fd.fld, big, "interval", max_boxes=budget, _fd=fd)
+    cert2 = [p for p in cs2.points if p.certified]
+    if any(p.radius is not None for p in cert2) or len(cert2) >= 2:
+        return {"points": cert2, "all": list(cs2.points), "curve": None, "complete": False,
+                "undecided": len(cs2.undecided), "test": "search on a larger box",
+                "how": f"on the box {big.describe()}: {cs2.method}"}
     return {**base, "complete": False, "why": f"no critical point excluded outside the box: "
-            f"{how}"}
+            f"{how}; a search on {big.describe()} found {len(cert2)} certified critical "
+            "point(s)"}
 
 
 def _pt_list(ps):
@@ -595,10 +673,10 @@ def _pt_list(ps):
 
 def _global_unique(box: C.CheckResult, g: dict, region: C.Region) -> C.CheckResult:
     from sourceseek.studies.claims import _point_witness
-    info = {**box.info, "box_verdict": box.status}
+    info = {**box.info, "box_verdict": box.status, "decided_by": g.get("test", "none")}
     if box.status == "fails" and box.witness is not None:
         # two or more critical points, or a circle, in the box: false on the plane too
-        return replace(box, scope="global")
+        return replace(box, scope="global", info={**info, "decided_by": "witness in the box"})
     if g.get("curve"):
         (x0, x1), (y0, y1) = g["curve"][0]
         w = {"z1": float(x0), "z2": 0.5 * (float(y0) + float(y1)), "theta": 0.0,
@@ -609,8 +687,8 @@ def _global_unique(box: C.CheckResult, g: dict, region: C.Region) -> C.CheckResu
              "certified": "exact real-root isolation on the common factor of J_z1, J_z2"}
         return C.CheckResult("unique_critical_point", region, "interval", "fails", None, w,
                              f"infinitely many critical points: {g['how']}",
-                             time_s=box.time_s, boxes=box.boxes, info={**info, "critical_set": "curve"},
-                             scope="global")
+                             time_s=box.time_s, boxes=box.boxes,
+                             info={**info, "critical_set": "curve"}, scope="global")
     pts = g["points"]
     circles = [p for p in pts if p.radius is not None]
     if circles or len(pts) >= 2:
@@ -656,11 +734,11 @@ _ISOLATED_MAX = ("maximum", "global maximum (degenerate)")
 def _global_lasalle(box: C.CheckResult, g: dict, region: C.Region, extra: dict
                     ) -> C.CheckResult:
     from sourceseek.studies.claims import _point_witness
-    info = {**box.info, "box_verdict": box.status}
+    info = {**box.info, "box_verdict": box.status, "decided_by": g.get("test", "none")}
     red = box.detail.split(";")[0]
     if box.status == "fails" and box.witness is not None:
         # a critical point that is not an isolated maximizer: false on the plane too
-        return replace(box, scope="global")
+        return replace(box, scope="global", info={**info, "decided_by": "witness in the box"})
     if g.get("curve"):
         (x0, x1), (y0, y1) = g["curve"][0]
         w = {"z1": float(x0), "z2": 0.5 * (float(y0) + float(y1)), "theta": 0.0,
@@ -669,8 +747,8 @@ def _global_lasalle(box: C.CheckResult, g: dict, region: C.Region, extra: dict
              "certified": "exact real-root isolation on the common factor of J_z1, J_z2"}
         return C.CheckResult("lasalle_only_source", region, "interval", "fails", None, w,
                              f"{red}; but J has a curve of critical points (not isolated "
-                             f"maximizers): {g['how']}", time_s=box.time_s, boxes=box.boxes, info=info,
-                             scope="global")
+                             f"maximizers): {g['how']}", time_s=box.time_s, boxes=box.boxes,
+                             info=info, scope="global")
     pts = g["points"]
     others = [p for p in pts if p.kind not in _ISOLATED_MAX and p.kind != "degenerate"]
     if others:
@@ -690,9 +768,16 @@ def _global_lasalle(box: C.CheckResult, g: dict, region: C.Region, extra: dict
                              f"{red}; every critical point on the whole plane is an isolated "
                              "maximizer: " + ", ".join(
                                  f"{p.kind} at ({p.point[0]:.6g}, {p.point[1]:.6g})"
-                                 for p in pts) + f"; {g['how']}", time_s=box.time_s, boxes=box.boxes,
+                                 for p in pts) + f"; {g['how']}", time_s=box.time_s,
+                             boxes=box.boxes,
                              info={**info, "critical_points": _pt_list(g["all"]),
                                    "complete": True}, scope="global")
+    if g["complete"] and not pts:
+        return C.CheckResult("lasalle_only_source", region, "interval", "fails", None, None,
+                             f"{red}; but J has no critical point on the whole plane: there is "
+                             f"no source to converge to; {g['how']}", time_s=box.time_s,
+                             boxes=box.boxes, info={**info, "no_point": True,
+                                                    "critical_points": []}, scope="global")
     why = []
     if not g["complete"]:
         why.append(g.get("why", "critical-point search incomplete"))
@@ -710,12 +795,19 @@ def _global_lasalle(box: C.CheckResult, g: dict, region: C.Region, extra: dict
 
 def _global_radial(fd: FieldData, box: C.CheckResult, region: C.Region, poly: bool
                    ) -> C.CheckResult:
-    """Radial unboundedness is a statement at infinity: the box check already is global
-    where it decided (leading forms, sums of squares, a ray certified at s = 0).
+    """Radial unboundedness over the whole plane.
+
+    It is a statement at infinity: the box check already is global where it
+    decided (leading forms, sums of squares, a ray certified at s = 0).
     """
     if box.status in ("holds", "fails"):
-        return replace(box, scope="global", info={**box.info, "decided_by": box.info.get(
-            "decided_by", "leading form / ray at infinity")})
+        d = box.detail
+        test = ("sum-of-squares properness" if "sum of c_i q_i^2" in d else
+                "leading form positive definite" if "positive definite" in d else
+                "leading form negative in a direction" if "negative along" in d else
+                "bounded ray (ball arithmetic at s = 0)" if "along the whole ray" in d else
+                "J constant" if "constant" in d else "leading form")
+        return replace(box, scope="global", info={**box.info, "decided_by": test})
     negJ = -fd.J
     r2 = S.z1**2 + S.z2**2
     for k in (sp.Integer(1), sp.Rational(1, 4), sp.Rational(1, 100)):
@@ -744,7 +836,8 @@ def _global_radial(fd: FieldData, box: C.CheckResult, region: C.Region, poly: bo
         R = _radius(region)
         for p in (2, 1, sp.Rational(1, 2)):
             ok, how = exterior_positive(negJ, R, strict=True, label="-J", powers=(p,),
-                                        budget=3000) if R > 0 else (False, "")
+                                        budget=3000, multipliers=False) if R > 0 else (
+                False, "")
             if ok:
                 return replace(box, status="holds", scope="global",
                                detail=f"-J >= c |z|^{p} with c > 0 for |z| >= {R:g}: {how}",
@@ -752,7 +845,7 @@ def _global_radial(fd: FieldData, box: C.CheckResult, region: C.Region, poly: bo
     if poly:
         L, n = PL.leading_form(negJ)
         dirs = PL.zero_directions(L)
-        for u in (dirs[0] if dirs else []):
+        for u in [v for d in (dirs[0] if dirs else []) for v in (d, (-d[0], -d[1]))]:
             t = sp.Symbol("t", real=True)
             ray = sp.Poly(sp.expand(negJ.subs({S.z1: t * u[0], S.z2: t * u[1]},
                                               simultaneous=True)), t)
@@ -802,6 +895,7 @@ def concavity_on_region(fd: FieldData, box_sc: C.CheckResult
                 r = _affine_witness(fd, box_sc.region, u, p, dict(box_sc.info), box_sc)
                 return replace(r, method=box_sc.method, scope="region", grid=box_sc.grid), hnd
     status = "undecided" if box_sc.method == "interval" else "no_violation_found"
+    assert w is not None  # a fails carries a witness
     return replace(box_sc, status=status, witness=None, margin=None,
                    detail=f"the Hessian is not negative definite at ({w['z1']:.6g}, "
                           f"{w['z2']:.6g}) (so hessian_negative_definite fails), but it is "

@@ -193,6 +193,27 @@ class Field:
                 unique.append((g, kind))
         return unique
 
+    def smoothness_guards(self) -> list[tuple[sp.Expr, str]]:
+        """Where J is defined but not twice differentiable: one guard per kink.
+
+        Returns
+        -------
+        list of (sympy.Expr, str)
+            ``(g, "nonzero")`` for the argument of ``abs`` (and of ``sign``,
+            ``Heaviside``, ``Min``/``Max`` differences): J has a kink where g = 0, so
+            the hypothesis "J twice differentiable" of Proposition 1 fails there.
+            The integrator does not stop at a kink (the closed loop is still
+            defined), so these are apart from :meth:`domain_guards`.
+        """
+        out: list[tuple[sp.Expr, str]] = []
+        for node in sp.preorder_traversal(self.J):
+            if isinstance(node, (sp.Abs, sp.sign, sp.Heaviside)) and node.args[0].free_symbols:
+                out.append((node.args[0], "nonzero"))
+            elif isinstance(node, (sp.Min, sp.Max)) and node.free_symbols:
+                a0, *rest = node.args
+                out += [(a0 - r, "nonzero") for r in rest]
+        return list(dict.fromkeys(out))
+
     def to_dict(self) -> dict[str, object]:
         """Return a JSON-ready description."""
         return {

@@ -239,24 +239,27 @@ def curve_points(h: sp.Expr, want: int = 2, tries: int = 7
 
     On the lines z1 = a (a = 0, 1, -1, 2, ...) the real roots in z2 of
     h(a, z2) are isolated exactly (or, where h(a, z2) vanishes identically,
-    z2 = 0 and 1 are taken). Each point is returned as two rational intervals
-    (a point interval for an exact coordinate). Points on distinct lines, or
-    with disjoint intervals, are distinct.
+    z2 = 0 and 1 are taken); then likewise on the lines z2 = b. Each point is
+    returned as two rational intervals (z1 first; a point interval for an
+    exact coordinate). Points on distinct parallel lines are distinct.
     """
-    out: list[tuple[tuple[Fraction, Fraction], tuple[Fraction, Fraction]]] = []
     avals = [0, 1, -1, 2, -2, 3, -3, 5, -5, 10, -10][:tries + 4]
-    for a in avals:
-        ha = sp.expand(h.subs(S.z1, a))
-        fa = Fraction(a)
-        if ha == 0:
-            out += [((fa, fa), (Fraction(0), Fraction(0))), ((fa, fa), (Fraction(1), Fraction(1)))]
-        elif not ha.is_number:
-            P = sp.Poly(ha, S.z2, domain="QQ")
-            for (lo, hi), _m in P.intervals():
-                lo, hi = sp.Rational(lo), sp.Rational(hi)
-                out.append(((fa, fa), (Fraction(int(lo.p), int(lo.q)),
-                                       Fraction(int(hi.p), int(hi.q)))))
-                break  # one point per line: distinct lines give distinct points
-        if len(out) >= want:
-            break
-    return out[:want]
+    for fixed, free in ((S.z1, S.z2), (S.z2, S.z1)):
+        out: list[tuple[tuple[Fraction, Fraction], tuple[Fraction, Fraction]]] = []
+        for a in avals:
+            ha = sp.expand(h.subs(fixed, a))
+            fa = Fraction(a)
+            found: list[tuple[Fraction, Fraction]] = []
+            if ha == 0:
+                found = [(Fraction(0), Fraction(0)), (Fraction(1), Fraction(1))]
+            elif not ha.is_number:
+                P = sp.Poly(ha, free, domain="QQ")
+                for (lo, hi), _m in P.intervals():
+                    lo, hi = sp.Rational(lo), sp.Rational(hi)
+                    found.append((Fraction(int(lo.p), int(lo.q)), Fraction(int(hi.p), int(hi.q))))
+                    break  # one point per line: distinct lines give distinct points
+            for iv in found:
+                out.append(((fa, fa), iv) if fixed == S.z1 else (iv, (fa, fa)))
+            if len(out) >= want:
+                return out[:want]
+    return []

@@ -41,8 +41,10 @@ REPORT_SECTION = {"id": "certification", "title": "Certification of the proposit
 
 #: The fields of the paper that are checked, in the paper's order.
 PAPER_FIELDS = ("quadratic", "cubic_valley", "parabolic_valley", "fan")
-#: Checks shown, in order (the CLI's five, then Proposition 2's).
-CHECKS = (*CLAIMS, "quadratic_hypothesis", "averaged_vdot_nonpositive")
+#: Checks shown, in order (the CLI's five with the Hessian test beside strict concavity, then
+#: Proposition 2's).
+CHECKS = (*CLAIMS[:3], "hessian_negative_definite", *CLAIMS[3:], "quadratic_hypothesis",
+          "averaged_vdot_nonpositive")
 
 #: What the paper says about each field, and which check decides it.
 PAPER_SAYS = (
@@ -113,8 +115,13 @@ def run(*, quick: bool = False, out: str | Path = "certification_out",
     paper = []
     for name, check, says in PAPER_SAYS:
         if name in res:
+            c = res[name]["interval"][check]
+            glob = c.get("scope") == "global"
             paper.append({"field": name, "check": check, "paper": says,
-                          "status": res[name]["interval"][check]["status"]})
+                          "status": c["status"], "scope": c.get("scope", "region"),
+                          "holds_globally": ("yes" if glob and c["status"] == "holds" else
+                                             "no" if glob and c["status"] == "fails" else
+                                             "undecided")})
     figs = _figure(res, out, n=121 if quick else 301)
     return {"fields": res, "paper": paper, "figures": figs}
 
@@ -128,7 +135,8 @@ def _slim(d: dict) -> dict:
     keep = ("status", "margin", "witness", "detail", "method", "boxes", "grid", "time_s",
             "critical_points", "undecided_count", "rho", "leading_form", "proof",
             "circle_minima", "parameters", "refutes_concavity", "concave", "c1", "c2",
-            "z_star", "J_star", "same_for_derived_system", "expression")
+            "z_star", "J_star", "same_for_derived_system", "expression", "scope",
+            "decided_by")
     return {k: d[k] for k in keep if k in d}
 
 
@@ -206,7 +214,14 @@ def report_section(ctx):
         "says undecided; the grid method only searches for counterexamples and never proves. "
         "dV/dt is derived from the model (lyapunov_derivative of prop1_lyapunov on "
         "system_eq_new) for each field, with k1 treated as a positive parameter; the LaSalle "
-        "step uses lasalle_derivative. Region: z1 in [", Num(f"{sid}.region_box.0", box[0], "g"),
+        "step uses lasalle_derivative. Every verdict answers the hypothesis as the "
+        "propositions state it, over the whole plane (for the fan: its whole active area) and "
+        "every heading (scope global): the box below is only the inner part of each proof, "
+        "combined outside it with exact algebra (polynomial fields: resultants and exact "
+        "real-root isolation over the whole plane, leading forms) or with a compactified "
+        "interval proof (s = 1/|z|); strict concavity is decided by its definition, a "
+        "negative definite Hessian being one sufficient test (hessian_negative_definite). "
+        "Inner box: z1 in [", Num(f"{sid}.region_box.0", box[0], "g"),
         ", ", Num(f"{sid}.region_box.1", box[1], "g"), "], z2 in [",
         Num(f"{sid}.region_box.2", box[2], "g"), ", ", Num(f"{sid}.region_box.3", box[3], "g"),
         "] m; for the fan, minus its inactive disk d < ",
@@ -216,19 +231,26 @@ def report_section(ctx):
     rows = []
     for check in CHECKS:
         row = [check]
+        scope: list = ["-"]
         for name in F:
             c = F[name]["interval"].get(check)
             row.append(_status_cell(key(name, "interval", check), c) if c else ["-"])
-        rows.append(row)
-    sec.blocks.append(Table(["check (interval method)", *F], rows,
-                            caption="Verdicts of the interval method"))
+            if c and scope == ["-"]:
+                scope = [Num(key(name, "interval", check, "scope"), c["scope"], "s")]
+        rows.append([*row, scope])
+    sec.blocks.append(Table(["check (interval method)", *F, "scope"], rows,
+                            caption="Verdicts of the interval method (scope global: about the "
+                                    "whole plane and every heading)"))
     # what the paper says
     prow = []
     for i, p in enumerate(res["paper"]):
         prow.append([p["field"], p["paper"], p["check"],
-                     [Num(f"{sid}.paper.{i}.status", p["status"], "s")]])
-    sec.blocks.append(Table(["field", "the paper says", "check", "verdict"], prow,
-                            widths=["0.14", "0.5", "0.18", "0.12"]))
+                     [Num(f"{sid}.paper.{i}.status", p["status"], "s")],
+                     [Num(f"{sid}.paper.{i}.scope", p["scope"], "s")],
+                     [Num(f"{sid}.paper.{i}.holds_globally", p["holds_globally"], "s")]])
+    sec.blocks.append(Table(["field", "the paper says", "check", "verdict", "scope",
+                             "holds globally"], prow,
+                            widths=["0.12", "0.4", "0.16", "0.1", "0.08", "0.1"]))
     # witnesses
     wrows = []
     for name in F:
@@ -258,7 +280,7 @@ def report_section(ctx):
             "the witness (", Num(f"{k}.z1", w["z1"], ".6g"), ", ", Num(f"{k}.z2", w["z2"], ".6g"),
             ") the Hessian has J_z2z2 = ", Num(f"{k}.hessian.1.1", w["hessian"][1][1], ".6g"),
             " > 0. Yet the two properties the proof of Proposition 1 uses do hold: the only "
-            "critical point in the region is the origin (", cv["unique_critical_point"][
+            "critical point on the whole plane is the origin (", cv["unique_critical_point"][
                 "critical_points"][0]["kind"], ", certified by resultants), and -J is "
             "radially unbounded (verdict ",
             Num(key("cubic_valley", "interval", "radially_unbounded", "status"),
@@ -319,10 +341,10 @@ def report_section(ctx):
     sec.blocks.append(Bullets(items))
     if res["figures"]:
         sec.blocks.append(Figure("figures/certification_map", caption=[
-            "Grey: where the Hessian of J is not negative definite (the claim "
-            "strictly_concave fails); red triangles / circles: maxima, blue: other critical "
-            "points or circles of minima; x: a concavity witness found by the interval method "
-            "in the window shown; dark disk: the fan's inactive area. Made by "
+            "Grey: where the Hessian of J is not negative definite (the check "
+            "hessian_negative_definite fails there); red triangles / circles: maxima, blue: "
+            "other critical points or circles of minima; x: a concavity witness found by the "
+            "interval method in the window shown; dark disk: the fan's inactive area. Made by "
             "analysis/certification_table.py."]))
     if not ctx.quick:
         trow = []
