@@ -290,6 +290,9 @@ def test_a_scheduler_without_workers_is_one_line():
     (("lab", "--runs", "100000000"), "beyond the limit"),
     (("drive", "--substeps", "100000000"), "beyond the limit"),
     (("averaging", "--omega0", "1e9"), "beyond the limit"),
+    (("check", "--field", "quadratic", "--method", "grid", "--grid-points", "100000"),
+     "beyond the limit"),
+    (("check", "--field", "quadratic", "--max-boxes", "10000000000"), "beyond the limit"),
 ])
 def test_sizes_are_bounded_before_work_starts(args, fragment, tmp_path):
     t0 = time.perf_counter()

@@ -18,13 +18,14 @@ import sourceseek
 # %%
 # A user field
 # ------------
-# The expression is parsed by a whitelist, never evaluated. Every check runs
-# on the default region; ``holds`` means certified on the whole region,
-# ``fails`` comes with a witness, and a check that runs out of budget says
-# ``undecided``.
+# The expression is parsed by a whitelist, never evaluated. Without a region
+# every check answers the hypothesis as the paper states it, over the whole
+# plane (``scope`` is ``global``): ``holds`` is a proof there, ``fails`` comes
+# with a witness, and a check that cannot decide says ``undecided`` and why.
+# Given a region, the verdicts are about that box only (``scope`` ``region``).
 
 check = sourceseek.check_field("-z1**2 - 2*z2**2", method="interval")
-print("region:", check.region.bounds)
+print("scope:", check.scope, "(inner box of the proof:", check.region.bounds, ")")
 for name, result in check.checks.items():
     print(f"{name:<28}{result.status}")
 

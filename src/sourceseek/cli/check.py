@@ -104,6 +104,17 @@ def run(args) -> int:
     grid_points = DEFAULT_GRID_POINTS if args.grid_points is None else args.grid_points
     if grid_points < 3:
         raise ParameterError("--grid-points must be at least 3")
+    # sized before any work: each check evaluates its expressions on the grid (the LaSalle
+    # and critical-point checks on a grid twice as fine), or on up to --max-boxes boxes
+    from sourceseek.core.limits import check_work
+
+    n_checks = 8
+    if args.method == "grid":
+        check_work(f"--grid-points {grid_points}", steps=n_checks * (2 * grid_points) ** 2,
+                   values=(2 * grid_points) ** 2 * 4, unit="evaluations")
+    elif args.max_boxes is not None:
+        check_work(f"--max-boxes {args.max_boxes}", steps=n_checks * args.max_boxes * 100,
+                   unit="evaluations")
     res = check_field(fld, region, args.method,
                       max_boxes=DEFAULT_MAX_BOXES if args.max_boxes is None else args.max_boxes,
                       grid_n=grid_points, reading=parse_reading_assignments(args.reading))

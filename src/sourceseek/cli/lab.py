@@ -24,7 +24,6 @@ from sourceseek.cli._common import (
     positive_int,
     positive_number,
     warn,
-    write_figure,
 )
 from sourceseek.core.errors import ParameterError, SourceseekError
 from sourceseek.core.params import FIELD_PARAMETERS
@@ -143,6 +142,7 @@ def _figure_paths(folder: Path) -> list[Path]:
 
 
 def _plot(res, folder: Path, *, force: bool = False) -> None:
+    from sourceseek.report.figsave import write_figure
     from sourceseek.studies.lab import figure_boxplots, figure_trajectories
 
     try:

@@ -24,7 +24,6 @@ from sourceseek.cli._common import (
     positive_int,
     positive_number,
     warn,
-    write_figure,
 )
 
 NAME = "simulate"
@@ -130,4 +129,6 @@ def _plot(tr, path: str, *, force: bool = False) -> None:
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title(f"{tr.law} law on {tr.field}")
     ax.legend()
+    from sourceseek.report.figsave import write_figure
+
     write_figure(fig, path, force=force)

@@ -55,7 +55,8 @@ def max_memory_bytes() -> float:
     return float(env_value("SOURCESEEK_MAX_MEMORY_GB", DEFAULT_MAX_MEMORY_GB)) * 2.0**30
 
 
-def check_work(what: str, *, steps: float = 0.0, values: float = 0.0) -> None:
+def check_work(what: str, *, steps: float = 0.0, values: float = 0.0,
+               unit: str = "integration steps") -> None:
     """Refuse a request whose size is beyond the budgets, before it starts.
 
     Parameters
@@ -66,6 +67,8 @@ def check_work(what: str, *, steps: float = 0.0, values: float = 0.0) -> None:
         Integration steps (or function evaluations) it implies.
     values : float
         Floating-point numbers it keeps (8 bytes each).
+    unit : str
+        What a step is, for the message (``"integration steps"``, ``"evaluations"``).
 
     Raises
     ------
@@ -77,7 +80,7 @@ def check_work(what: str, *, steps: float = 0.0, values: float = 0.0) -> None:
     from sourceseek.core.errors import ParameterError
 
     if steps > max_steps():
-        raise ParameterError(f"{what}: about {steps:.3g} integration steps, beyond the limit "
+        raise ParameterError(f"{what}: about {steps:.3g} {unit}, beyond the limit "
                              f"{max_steps():.3g} (raise $SOURCESEEK_MAX_STEPS to allow it)")
     if 8.0 * values > max_memory_bytes():
         raise ParameterError(f"{what}: about {8.0 * values / 2**30:.3g} GiB of results, beyond "
