@@ -139,6 +139,19 @@ def test_paper_averaged_system_error_does_not_tend_to_zero(sweep_steady):
     assert r.verdict_paper.startswith("does not tend to zero")
 
 
+def test_sweep_states_its_evidence(sweep_steady):
+    r = sweep_steady
+    for o, ci in ((r.order_corrected, r.order_corrected_ci), (r.order_paper, r.order_paper_ci),
+                  (r.order_corrected_tail, r.order_corrected_tail_ci)):
+        assert ci[0] <= o <= ci[1]
+    assert r.verdict_corrected_reason and r.verdict_paper_reason
+    assert r.tail_corrected["n_tail"] >= 4
+    spi = r.small_perturbation
+    assert spi["quantity"] == "C*Delta/A" and len(spi["eps"]) == len(OMEGAS)
+    assert (not spi["small"]) == any("small-perturbation" in n for n in r.notes)
+    assert r.models["corrected"]["reading"] == r.reading
+
+
 def test_errors_are_averaging_errors_not_solver_errors(sweep_steady):
     r = sweep_steady
     for s, e in zip(r.solver_error, r.error_corrected, strict=True):

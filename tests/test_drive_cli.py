@@ -26,6 +26,12 @@ def test_drive_json_contract(capsys):
     assert d["controllability_rank"]["mecanum"] == 3
     assert d["controllability_rank"]["unicycle"] == 3
     assert len(d["linearization_at_source"]["eigenvalues"]) == 3
+    lin = d["linearization_at_source"]
+    # computed under its own law and reading, which differ from the ESC header's
+    assert lin["law"] == "gradient" and lin["reading"] == {"grad_perp": "minus90"}
+    assert lin["params"]["k1"] == lin["k1"] and lin["params"]["k2"] == lin["k2"]
+    assert lin["differs_from_header"]["law"] is True
+    assert lin["differs_from_header"]["grad_perp"] == (d["reading"]["grad_perp"] != "minus90")
     assert d["reading"]["washout_init"] == "steady"
     assert d["params"] == "esc_experiment"
 
@@ -35,6 +41,7 @@ def test_drive_text_output_and_reading_option(capsys):
                  "washout_init=rest"]) == 0
     out = capsys.readouterr()
     assert "washout_init': 'rest'" in out.out
+    assert "computed under law gradient, reading {'grad_perp': 'minus90'}" in out.out
     assert "failed" in out.err  # the ideal loop escapes under this reading
 
 

@@ -72,8 +72,28 @@ def run(args) -> int:
                 return "failed" if x is None else f"{x:.4g}"
             print(f"{w:>10.4g} {f(res.error_paper[i]):>14} {f(res.error_corrected[i]):>16} "
                   f"{f(res.solver_error[i]):>11}")
+        def ci(x):
+            return "n/a" if x is None else f"[{x[0]:.3g}, {x[1]:.3g}]"
+
+        def od(x):
+            return "n/a" if x is None else f"{x:.3g}"
+        print(f"fitted order over all points (95% CI): paper {od(res.order_paper)} "
+              f"{ci(res.order_paper_ci)}, corrected {od(res.order_corrected)} "
+              f"{ci(res.order_corrected_ci)}")
         print(f"paper's averaged system: {res.verdict_paper}")
+        print(f"  reason: {res.verdict_paper_reason}")
         print(f"corrected model: {res.verdict_corrected}")
+        print(f"  reason: {res.verdict_corrected_reason}")
+        spi = res.small_perturbation
+        if spi:
+            print(f"small-perturbation parameter {spi['quantity']} (C = {spi['C']:g}, Delta = "
+                  f"{spi['Delta_definition']} = {spi['Delta']:.3g}, A = {spi['A']}): "
+                  f"{min(spi['eps']):.3g} to {max(spi['eps']):.3g}, small (<= "
+                  f"{spi['threshold']:g}): {spi['small']}")
+        for name, m in res.models.items():
+            if m:
+                print(f"{name}: law {m['law']}, reading {m['reading']}"
+                      + (f" ({m['reading_note']})" if m.get("reading_note") else ""))
         for i, msg in enumerate(res.failures):
             if msg:
                 print(f"omega0 = {res.omega0[i]:g}: {msg}")

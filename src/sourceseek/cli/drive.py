@@ -135,9 +135,13 @@ def _print(out) -> None:
     cr = out["controllability_rank"]
     print(f"controllability rank at v0 = {cr['operating_point']['v0']:g} m/s: mecanum "
           f"{cr['mecanum']}, unicycle {cr['unicycle']}; at rest: mecanum "
-          f"{cr['at_rest']['mecanum']}, unicycle {cr['at_rest']['unicycle']}")
+          f"{cr['at_rest']['mecanum']}, unicycle {cr['at_rest']['unicycle']}"
+          + (f" (law: {cr['law']})" if cr.get("law") else ""))
     ev = out["linearization_at_source"]["eigenvalues"]
-    print(f"gradient law at the source: eigenvalues {ev}")
+    lin = out["linearization_at_source"]
+    print(f"gradient law at the source: eigenvalues {ev} (computed under law "
+          f"{lin.get('law')}, reading {lin.get('reading')}, params {lin.get('params')}, field "
+          f"{lin.get('field')}, not the header's ESC law and reading)")
     print(f"{'omega0':>7} {'washout':>16} {'wheel loop':>17} {'peak w_cmd':>11} "
           f"{'T_s ideal':>10} {'T_s drive':>10} {'converges':>10}")
     for key in out["washout"]:

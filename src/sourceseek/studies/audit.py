@@ -919,17 +919,25 @@ def _appendix_matrix(claim: Claim, ctx: AuditContext) -> ClaimResult:
 
 
 def _averaged_system(claim: Claim, ctx: AuditContext) -> ClaimResult:
-    from sourceseek.studies.averaging_error import DEFAULT_OMEGA0, averaging_error_sweep
+    from sourceseek.studies.averaging_error import (
+        DEFAULT_OMEGA0,
+        TAIL_POINTS,
+        averaging_error_sweep,
+    )
 
     omegas = DEFAULT_OMEGA0
+    undetermined: list[str] = []
+
     def judge(r, rd, lab, evidence) -> bool:
         res = averaging_error_sweep("quadratic", omega0=omegas, reading=rd,
                                     set_values=dict(ctx.set_values))
         errs = [e for e in res.error_paper if e is not None]
+        if res.verdict_paper.startswith("undetermined"):
+            undetermined.append(f"{lab}: {res.verdict_paper_reason}")
         evidence += [
             Evidence("error of the paper's averaged system at the largest omega0",
                      errs[-1] if errs else None, "m", lab),
-            Evidence("its order p (e ~ omega0^-p) over the three largest omega0",
+            Evidence(f"its order p (e ~ omega0^-p) over the {TAIL_POINTS} largest omega0",
                      res.order_paper_tail, "", lab),
             Evidence("omega0 where the full loop failed", sum(f is not None for f in
                                                               res.failures), "", lab),
@@ -940,6 +948,11 @@ def _averaged_system(claim: Claim, ctx: AuditContext) -> ClaimResult:
 
     evidence, outcomes = _each_reading("esc", judge)
     evidence.append(Evidence("omega0 values", ", ".join(f"{w:g}" for w in omegas), "rad/s"))
+    if undetermined:  # the study's evidence rule could not decide under some reading
+        return ClaimResult(claim.id, claim.claim, claim.section, "not testable here", "n/a",
+                           [Evidence("reason", "the averaging study's verdict is undetermined "
+                                     "under " + "; ".join(undetermined), ""), *evidence],
+                           claim.method, [], [], claim.figures)
     head = [e for e in evidence if e.reading == _label(outcomes[0][0])][:2]
     return _result(claim, outcomes, evidence, head)
 

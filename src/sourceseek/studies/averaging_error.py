@@ -58,6 +58,9 @@ __all__ = [
     "AveragingErrorResult",
     "averaging_error_sweep",
     "fit_order",
+    "fit_order_ci",
+    "small_perturbation",
+    "tail_evidence",
     "quadratic_coefficients",
 ]
 
@@ -69,8 +72,8 @@ ERROR_DEFINITION = (
     "and zhat the position of the averaged model from the same initial condition"
 )
 _SAMPLES_TARGET = 400
-#: An error "tends to zero" when, over the three highest frequencies, it decreases strictly and
-#: its fitted order is at least this.
+#: An error "tends to zero" when, over the tail (the :data:`TAIL_POINTS` highest frequencies),
+#: it decreases strictly and the 95% interval of its fitted order lies at or above this.
 TAIL_ORDER_MIN = 0.5
 
 
@@ -96,11 +99,21 @@ class AveragingErrorResult:
         to infinity), else None.
     field, ic, T, params, reading : as used
     order_paper_tail, order_corrected_tail : float or None
-        The order fitted over the three highest frequencies only (the
-        asymptotic regime).
+        The order fitted over the :data:`TAIL_POINTS` highest frequencies only
+        (the asymptotic regime).
     verdict_paper, verdict_corrected : str
-        Whether the error tends to zero as omega0 grows, decided from the tail
-        order: it does when the tail order is at least :data:`TAIL_ORDER_MIN`.
+        Whether the error tends to zero as omega0 grows, by the evidence rule of
+        :func:`tail_evidence` (``undetermined`` with the reason otherwise).
+    order_paper_ci, order_corrected_ci, order_paper_tail_ci, order_corrected_tail_ci
+        The 95% t-intervals [lo, hi] of the fitted orders (None without a fit).
+    verdict_paper_reason, verdict_corrected_reason : str
+        Why the verdict is what it is.
+    tail_paper, tail_corrected : dict
+        The tail's evidence (:func:`tail_evidence`).
+    small_perturbation : dict
+        C Delta / A at the study's inputs, per omega0 (:func:`small_perturbation`).
+    models : dict
+        The law, reading and parameters each error's averaged model was computed under.
     notes : list of str
         Applicability of each model, and caveats.
     wall_time_s : float
@@ -124,6 +137,18 @@ class AveragingErrorResult:
     order_corrected_tail: float | None = None
     verdict_paper: str = ""
     verdict_corrected: str = ""
+    order_paper_ci: list[float] | None = None
+    order_corrected_ci: list[float] | None = None
+    order_paper_tail_ci: list[float] | None = None
+    order_corrected_tail_ci: list[float] | None = None
+    order_paper_residual_rms: float | None = None
+    order_corrected_residual_rms: float | None = None
+    verdict_paper_reason: str = ""
+    verdict_corrected_reason: str = ""
+    tail_paper: dict = dataclasses.field(default_factory=dict)
+    tail_corrected: dict = dataclasses.field(default_factory=dict)
+    small_perturbation: dict = dataclasses.field(default_factory=dict)
+    models: dict = dataclasses.field(default_factory=dict)
     # dataclasses.field: the attribute `field` above shadows the name in this class body
     notes: list[str] = dataclasses.field(default_factory=list)
     wall_time_s: float = 0.0
@@ -174,27 +199,156 @@ def fit_order_line(omega0: Sequence[float],
     return float(-slope), float(intercept)
 
 
+#: A tail verdict needs at least this many frequencies with a finite error in its tail: with
+#: 4 points the least-squares slope keeps 2 degrees of freedom for its t-interval.
+TAIL_MIN_POINTS = 4
+#: The tail: the TAIL_MIN_POINTS highest frequencies with a finite, positive error.
+TAIL_POINTS = TAIL_MIN_POINTS
+#: Level of the t-interval on a fitted order.
+CI_LEVEL = 0.95
+#: The averaging treats C Delta / A as small (A the dither amplitude of the sensor model);
+#: above this the first-order terms it drops are no longer below about 10% of those it keeps.
+SMALL_PERTURBATION_MAX = 0.1
+
+
+def _usable(omega0, errors):
+    return sorted([(float(w), float(e)) for w, e in zip(omega0, errors, strict=True)
+                   if e is not None and math.isfinite(e) and e > 0])
+
+
+def fit_order_ci(omega0: Sequence[float], errors: Sequence[float | None],
+                 level: float = CI_LEVEL) -> dict | None:
+    """The fit of :func:`fit_order` with its t-interval and the scatter of the log-log fit.
+
+    Returns
+    -------
+    dict or None
+        ``order``, ``ci`` ([lo, hi] of the ``level`` t-interval on the slope, None with
+        fewer than 3 points), ``residual_rms`` (root mean square of the residuals of
+        log e, natural log), ``n``; None with fewer than 3 usable points.
+    """
+    from scipy import stats
+
+    pts = _usable(omega0, errors)
+    if len(pts) < 3:
+        return None
+    x = np.log([p[0] for p in pts])
+    y = np.log([p[1] for p in pts])
+    slope, intercept = np.polyfit(x, y, 1)
+    res = y - (slope * x + intercept)
+    n = len(pts)
+    sxx = float(np.sum((x - x.mean()) ** 2))
+    s2 = float(np.sum(res ** 2)) / (n - 2)
+    half = float(stats.t.ppf(0.5 + level / 2, n - 2)) * math.sqrt(s2 / sxx) if sxx > 0 else math.inf
+    p = float(-slope)
+    return {"order": p, "ci": [p - half, p + half], "level": level,
+            "residual_rms": float(math.sqrt(np.mean(res ** 2))), "n": n}
+
+
 def tail_order(omega0: Sequence[float], errors: Sequence[float | None]) -> float | None:
-    """The order fitted over the three highest frequencies with a finite error."""
-    pts = sorted([(w, e) for w, e in zip(omega0, errors, strict=True)
-                  if e is not None and math.isfinite(e) and e > 0])[-3:]
+    """The order fitted over the :data:`TAIL_POINTS` highest frequencies with a finite error."""
+    pts = _usable(omega0, errors)[-TAIL_POINTS:]
     return fit_order([p[0] for p in pts], [p[1] for p in pts])
 
 
+def tail_evidence(omega0: Sequence[float], errors: Sequence[float | None]) -> dict:
+    """The tail verdict and its evidence.
+
+    The rule: "tends to zero" needs at least :data:`TAIL_MIN_POINTS` frequencies in the
+    tail, a strictly decreasing tail, and the whole :data:`CI_LEVEL` t-interval of the tail
+    order at or above :data:`TAIL_ORDER_MIN`; "does not tend to zero" needs the same number
+    of points, a monotone tail, and the whole interval below it. Anything else is
+    ``undetermined``, with the reason.
+
+    Returns
+    -------
+    dict
+        ``verdict`` (the sentence), ``word`` (``tends to zero``, ``does not tend to zero``,
+        ``undetermined`` or ``not measured``), ``reason``, ``order``, ``ci``,
+        ``residual_rms``, ``n_tail``, ``monotone``, ``omega0_range``.
+    """
+    allpts = _usable(omega0, errors)
+    pts = allpts[-TAIL_POINTS:]
+    out = {"word": "not measured", "reason": "", "order": None, "ci": None,
+           "residual_rms": None, "n_tail": len(pts), "monotone": None,
+           "min_points": TAIL_MIN_POINTS, "omega0_range": None}
+    if not pts:
+        out["reason"] = "no frequency with a finite, positive error"
+        out["verdict"] = f"not measured: {out['reason']}"
+        return out
+    out["omega0_range"] = [pts[0][0], pts[-1][0]]
+    tail = [e for _, e in pts]
+    dec = all(b < a for a, b in zip(tail, tail[1:], strict=False))
+    inc = all(b > a for a, b in zip(tail, tail[1:], strict=False))
+    out["monotone"] = "decreasing" if dec and len(tail) > 1 else (
+        "increasing" if inc and len(tail) > 1 else "no")
+    fit = fit_order_ci([p[0] for p in pts], tail)
+    if fit is not None:
+        out.update(order=fit["order"], ci=fit["ci"], residual_rms=fit["residual_rms"])
+    lo, hi = pts[0][0], pts[-1][0]
+    if len(pts) < TAIL_MIN_POINTS:
+        out["word"] = "undetermined"
+        out["reason"] = (f"only {len(pts)} frequencies with a finite error; the tail needs at "
+                         f"least {TAIL_MIN_POINTS}")
+    elif out["monotone"] == "no":
+        out["word"] = "undetermined"
+        out["reason"] = (f"the tail is not monotone (log-log residual rms "
+                         f"{fit['residual_rms']:.3g})")
+    elif fit["ci"][0] >= TAIL_ORDER_MIN and dec:
+        out["word"] = "tends to zero"
+        out["reason"] = (f"{len(pts)} points, strictly decreasing, {CI_LEVEL:.0%} interval "
+                         f"of the order >= {TAIL_ORDER_MIN}")
+    elif fit["ci"][1] < TAIL_ORDER_MIN:
+        out["word"] = "does not tend to zero"
+        out["reason"] = (f"{len(pts)} points, monotone, {CI_LEVEL:.0%} interval of the "
+                         f"order below {TAIL_ORDER_MIN}")
+    else:
+        out["word"] = "undetermined"
+        out["reason"] = (f"the {CI_LEVEL:.0%} interval of the order contains "
+                         f"{TAIL_ORDER_MIN}")
+    if fit is not None:
+        e_hi = pts[-1][1]
+        out["verdict"] = (f"{out['word']}: order {fit['order']:.3g} "
+                          f"({CI_LEVEL:.0%} CI [{fit['ci'][0]:.3g}, {fit['ci'][1]:.3g}], "
+                          f"log-log residual rms {fit['residual_rms']:.2g}) over the "
+                          f"{len(pts)} frequencies in [{lo:g}, {hi:g}] rad/s, e = {e_hi:.3g} m "
+                          f"at {hi:g} rad/s ({out['reason']})")
+    else:
+        out["verdict"] = f"{out['word']}: {out['reason']}"
+    return out
+
+
 def verdict(omega0: Sequence[float], errors: Sequence[float | None]) -> str:
-    """Say whether the error tends to zero: a strictly decreasing tail of order >= 0.5."""
-    p = tail_order(omega0, errors)
-    pts = sorted([(w, e) for w, e in zip(omega0, errors, strict=True)
-                  if e is not None and math.isfinite(e) and e > 0])
-    if p is None or len(pts) < 3:
-        return "not measured"
-    w_hi, e_hi = pts[-1]
-    lo = pts[-3][0]
-    tail = [e for _, e in pts[-3:]]
-    decreasing = all(b < a for a, b in zip(tail, tail[1:], strict=False))
-    word = "tends to zero" if (p >= TAIL_ORDER_MIN and decreasing) else "does not tend to zero"
-    return (f"{word}: order {p:.3g} over omega0 in [{lo:g}, {w_hi:g}] rad/s, "
-            f"e = {e_hi:.3g} m at {w_hi:g} rad/s")
+    """Say whether the error tends to zero, by the rule of :func:`tail_evidence`."""
+    return tail_evidence(omega0, errors)["verdict"]
+
+
+def small_perturbation(fld: Field, ic: Sequence[float], params: Mapping[str, float],
+                       reading: Reading, omegas: Sequence[float]) -> dict:
+    """The study's small-perturbation parameter eps = C Delta / A at its inputs.
+
+    C = max(C_z1, C_z2); A the dither amplitude of the sensor model (a omega0 as printed,
+    a under ``dither_amplitude = a``); Delta the scale of the washout output: |J(z0)|,
+    its value at t = 0, under ``washout_init = rest``; |J(z*) - J(z0)|, the rise of J the
+    climb to the maximizer z* passes through the washout, under ``steady`` (|J(z0)| when
+    the maximizer is not known).
+    """
+    sub = {S.z1: ic[0], S.z2: ic[1], **dict(fld.parameters)}
+    J0 = float(fld.J.subs(sub))
+    if reading.washout_init == "rest" or fld.maximizer is None:
+        delta, how = abs(J0), "|J(z0)| (the washout output at t = 0)"
+    else:
+        Js = float(fld.J.subs({S.z1: fld.maximizer[0], S.z2: fld.maximizer[1],
+                               **dict(fld.parameters)}))
+        delta, how = abs(Js - J0), "|J(z*) - J(z0)| (the rise of J from the start to the source)"
+    C = max(float(params["C_z1"]), float(params["C_z2"]))
+    amp = [float(params["a"]) * w if reading.dither_amplitude == "a_omega0"
+           else float(params["a"]) for w in omegas]
+    eps = [C * delta / A for A in amp]
+    return {"quantity": "C*Delta/A", "C": C, "Delta": delta, "Delta_definition": how,
+            "A": "a*omega0" if reading.dither_amplitude == "a_omega0" else "a",
+            "eps": eps, "threshold": SMALL_PERTURBATION_MAX,
+            "small": all(e <= SMALL_PERTURBATION_MAX for e in eps)}
 
 
 def quadratic_coefficients(fld: Field) -> dict[str, float] | None:
@@ -396,6 +550,38 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
         if s is not None and worst is not None and s > 1e-2 * worst:
             notes.append(f"omega0 = {w:g}: solver error {s:.2g} m is not small against the "
                          f"averaging error {worst:.2g} m")
+    try:
+        sp_info = small_perturbation(fld, ic, base, rd, omegas)
+    except (TypeError, ValueError, ZeroDivisionError) as exc:
+        sp_info = {}
+        notes.append(f"the small-perturbation parameter C*Delta/A could not be evaluated at "
+                     f"the study's inputs ({exc}): the averaging's assumption is unchecked")
+    if sp_info and not sp_info["small"]:
+        bad = [w for w, e in zip(omegas, sp_info["eps"], strict=True)
+               if e > SMALL_PERTURBATION_MAX]
+        notes.append(
+            f"the averaging's small-perturbation assumption fails at the study's inputs: "
+            f"C*Delta/A = {max(sp_info['eps']):.3g} (max) > {SMALL_PERTURBATION_MAX:g} at "
+            f"{len(bad)} of {len(omegas)} omega0 (from {min(bad):g} to {max(bad):g} rad/s), "
+            f"with C = max(C_z1, C_z2) = {sp_info['C']:g}, Delta = {sp_info['Delta_definition']}"
+            f" = {sp_info['Delta']:.3g}, A = {sp_info['A']}")
+    fits = {k: fit_order_ci(omegas, v) for k, v in (("paper", ep), ("corrected", ec))}
+    tails = {k: tail_evidence(omegas, v) for k, v in (("paper", ep), ("corrected", ec))}
+    tail_fits = {k: fit_order_ci([p[0] for p in _usable(omegas, v)[-TAIL_POINTS:]],
+                                 [p[1] for p in _usable(omegas, v)[-TAIL_POINTS:]])
+                 for k, v in (("paper", ep), ("corrected", ec))}
+    pvals = {k: float(v) for k, v in base.items() if k != "omega0"}
+    models = {
+        "paper": {"model": "the paper's averaged system (Appendix, as printed), physical time",
+                  "law": "esc (averaged)", "reading": None,
+                  "reading_note": "the printed system has no reading; it is started with "
+                                  "theta* = 0, the only value for which its equations follow",
+                  "params": pvals} if coeffs else None,
+        "corrected": {"model": "corrected phase-locked averaged model plus the locking layer",
+                      "law": "esc (averaged)", "reading": rd.to_dict(),
+                      "params": pvals} if pl is not None else None,
+        "full_loop": {"law": "esc", "reading": rd.to_dict(), "params": pvals},
+    }
     return AveragingErrorResult(
         omega0=omegas,
         error_paper=ep,
@@ -404,8 +590,21 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
         order_corrected=fit_order(omegas, ec),
         order_paper_tail=tail_order(omegas, ep),
         order_corrected_tail=tail_order(omegas, ec),
-        verdict_paper=verdict(omegas, ep),
-        verdict_corrected=verdict(omegas, ec),
+        verdict_paper=tails["paper"]["verdict"],
+        verdict_corrected=tails["corrected"]["verdict"],
+        order_paper_ci=fits["paper"]["ci"] if fits["paper"] else None,
+        order_corrected_ci=fits["corrected"]["ci"] if fits["corrected"] else None,
+        order_paper_tail_ci=tail_fits["paper"]["ci"] if tail_fits["paper"] else None,
+        order_corrected_tail_ci=tail_fits["corrected"]["ci"] if tail_fits["corrected"] else None,
+        order_paper_residual_rms=fits["paper"]["residual_rms"] if fits["paper"] else None,
+        order_corrected_residual_rms=(fits["corrected"]["residual_rms"]
+                                      if fits["corrected"] else None),
+        verdict_paper_reason=tails["paper"]["reason"],
+        verdict_corrected_reason=tails["corrected"]["reason"],
+        tail_paper=tails["paper"],
+        tail_corrected=tails["corrected"],
+        small_perturbation=sp_info,
+        models=models,
         definition=ERROR_DEFINITION,
         solver_error=se,
         failures=fails,

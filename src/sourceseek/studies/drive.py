@@ -1089,12 +1089,18 @@ class GradientLinearization:
     null_vector: np.ndarray
     theta_star: float
     field: str
+    law: str = "gradient"
+    reading: dict = field(default_factory=dict)
+    params: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready summary."""
         ev = sorted(self.eigenvalues, key=lambda z: (abs(z), z.real))
         return {
             "field": self.field,
+            "law": self.law,
+            "reading": dict(self.reading),
+            "params": dict(self.params),
             "theta_star_deg": math.degrees(self.theta_star),
             "A": self.A.tolist(),
             "eigenvalues": [float(z.real) + 0.0 if abs(z.imag) < 1e-12
@@ -1149,7 +1155,11 @@ def gradient_law_at_source(field: str | Field = "quadratic", *, k1: float = 1.0,
         A=A, system=sys, eigenvalues=np.linalg.eigvals(A), expected_nonzero=float(k1 * v @ H @ v),
         rank_A=_rank(A), rank_A2=_rank(A @ A),
         null_vector=vt[-1] / np.linalg.norm(vt[-1]) * np.sign(vt[-1][np.argmax(abs(vt[-1]))]),
-        theta_star=theta_star, field=fld.name)
+        theta_star=theta_star, field=fld.name, law=loop.law,
+        # the gradient law eq:closed_loop reads grad_perp only (no dither, no washout)
+        reading={"grad_perp": loop.reading.grad_perp},
+        params={"k1": float(k1), "k2": float(k2), "theta_star_deg": math.degrees(theta_star),
+                **{str(k): float(v) for k, v in fld.parameters.items()}})
 
 
 def _rank(A: np.ndarray) -> int:

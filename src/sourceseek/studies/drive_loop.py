@@ -650,7 +650,9 @@ class DriveStudyResult:
     linearization_at_source : dict
         The gradient law linearized at the source
         (:func:`sourceseek.studies.drive.gradient_law_at_source`), with ``k1``, ``k2``,
-        ``symbolic_charpoly`` and ``symbolic_structure_holds``.
+        ``symbolic_charpoly`` and ``symbolic_structure_holds``; ``law`` (``gradient``),
+        ``reading`` (its own ``grad_perp``), ``params`` and ``field`` say what it was
+        computed under, and ``differs_from_header`` where that differs from the study's.
     wheel_speed_peak : dict of float to float or None
         Per omega0: the largest wheel speed the ideal loop commands [rad/s] (None where
         the ideal loop failed).
@@ -799,13 +801,20 @@ def drive_study(omega0s: Sequence[float], *, params: str = "esc_experiment",
                 D.platform_with_motors(th, vv, drive=dv)),
         }
     controllability = {"mecanum": ranks["operating_point"]["mecanum"],
-                       "unicycle": ranks["operating_point"]["unicycle"], **ranks}
+                       "unicycle": ranks["operating_point"]["unicycle"], **ranks,
+                       "law": "none (open-loop kinematics: wheel speeds or (u, omega) in)",
+                       "reading": None}
     lin = D.gradient_law_at_source("quadratic", k1=base.params["k1"], k2=base.params["k2"],
                                    theta_star=theta0)
     sym = D.gradient_law_at_source_symbolic()
     linearization = {**lin.to_dict(), "k1": base.params["k1"], "k2": base.params["k2"],
                      "symbolic_charpoly": str(sym["charpoly"]),
-                     "symbolic_structure_holds": sym["residual"] == 0}
+                     "symbolic_structure_holds": sym["residual"] == 0,
+                     # computed under its own law, reading and field, not the study's header
+                     "differs_from_header": {
+                         "law": lin.law != base.loop.law,
+                         "grad_perp": lin.reading.get("grad_perp") != base.reading.grad_perp,
+                         "field": lin.field != base.field.name}}
     peaks: dict[float, float | None] = {}
     demand: dict[float, dict | None] = {}
     conv: dict[float, bool] = {}

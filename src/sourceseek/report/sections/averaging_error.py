@@ -26,7 +26,11 @@ import numpy as np
 from sourceseek.report.figsave import save_figure
 from sourceseek.report.plots import averaging_error_figure
 from sourceseek.report.sections import script_arguments
-from sourceseek.studies.averaging_error import DEFAULT_OMEGA0, averaging_error_sweep
+from sourceseek.studies.averaging_error import (
+    CI_LEVEL,
+    DEFAULT_OMEGA0,
+    averaging_error_sweep,
+)
 
 REPORT_SECTION = {"id": "averaging", "title": "The averaging error of the ESC loop", "order": 45}
 IC = (-7.0, 6.0, 90.0)
@@ -92,6 +96,10 @@ def _trajectory_figure(res, figures_dir, name):
     return f"figures/{name}"
 
 
+def _ci(ci) -> str:
+    return "n/a" if ci is None else f"[{ci[0]:.3g}, {ci[1]:.3g}]"
+
+
 def report_section(ctx):
     """The report section: table, figures, fitted orders, verdicts."""
     from sourceseek.report.build import Section
@@ -126,14 +134,33 @@ def report_section(ctx):
             Table(["omega0 [rad/s]", "e paper", "e corrected", "solver error"], rows),
             Para(["Paper's averaged system: fitted order over all points ",
                   Num(f"{key}.order_paper", r.order_paper, ".3g") if r.order_paper is not None
-                  else "n/a", ", over the three highest frequencies ",
+                  else "n/a", ", over the tail (the ",
+                  str(r.tail_paper.get("n_tail", "")), " highest frequencies) ",
                   Num(f"{key}.order_paper_tail", r.order_paper_tail, ".3g")
-                  if r.order_paper_tail is not None else "n/a", ": it ", r.verdict_paper, "."]),
+                  if r.order_paper_tail is not None else "n/a", "; verdict: ", r.verdict_paper,
+                  "."]),
             Para(["Corrected model: fitted order ",
                   Num(f"{key}.order_corrected", r.order_corrected, ".3g")
-                  if r.order_corrected is not None else "n/a", "; it ", r.verdict_corrected,
-                  "."]),
+                  if r.order_corrected is not None else "n/a", "; verdict: ",
+                  r.verdict_corrected, "."]),
+            Para([Num("averaging.ci_level_percent", 100 * CI_LEVEL, "g", "%"),
+                  " t-intervals of the orders over all points: paper ",
+                  _ci(r.order_paper_ci), ", corrected ", _ci(r.order_corrected_ci),
+                  "; over the tail: paper ", _ci(r.order_paper_tail_ci), ", corrected ",
+                  _ci(r.order_corrected_tail_ci), ". A verdict needs at least ",
+                  str(r.tail_corrected.get("min_points", "")), " frequencies in the tail, a "
+                  "monotone tail and an interval wholly on one side of the order threshold; "
+                  "else it is undetermined."]),
         ]
+        spi = r.small_perturbation
+        if spi and not spi["small"]:
+            blocks.append(Para([
+                "Warning: the averaging assumes C Delta / A small; at these inputs ",
+                spi["quantity"], " runs from ",
+                f"{min(spi['eps']):.3g}", " to ", f"{max(spi['eps']):.3g}",
+                " (threshold ", f"{spi['threshold']:g}", "), with C = max(C_z1, C_z2) = ",
+                f"{spi['C']:g}", ", Delta = ", spi["Delta_definition"], " = ",
+                f"{spi['Delta']:.3g}", ", A = ", spi["A"], "."]))
         for i, msg in enumerate(r.failures):
             if msg:
                 blocks.append(Para(["At omega0 = ", Num(f"{key}.omega0[{i}]", r.omega0[i], ".4g"),
@@ -169,7 +196,8 @@ def report_section(ctx):
                          Num(f"{base}.params.k2", r.params["k2"], "g"), ":"]),
                    Table(["k2 a", "order corrected", "tail order paper"], rows)]
     sec.blocks = blocks
-    sec.results = R
+    # the level of the orders' confidence intervals, which the prose and the verdicts quote
+    sec.results = {**R, "ci_level": CI_LEVEL, "ci_level_percent": 100 * CI_LEVEL}
     return sec
 
 
