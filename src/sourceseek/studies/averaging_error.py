@@ -37,6 +37,7 @@ import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 import sympy as sp
@@ -269,7 +270,7 @@ def tail_evidence(omega0: Sequence[float], errors: Sequence[float | None]) -> di
     """
     allpts = _usable(omega0, errors)
     pts = allpts[-TAIL_POINTS:]
-    out = {"word": "not measured", "reason": "", "order": None, "ci": None,
+    out: dict[str, Any] = {"word": "not measured", "reason": "", "order": None, "ci": None,
            "residual_rms": None, "n_tail": len(pts), "monotone": None,
            "min_points": TAIL_MIN_POINTS, "omega0_range": None}
     if not pts:
@@ -290,6 +291,9 @@ def tail_evidence(omega0: Sequence[float], errors: Sequence[float | None]) -> di
         out["word"] = "undetermined"
         out["reason"] = (f"only {len(pts)} frequencies with a finite error; the tail needs at "
                          f"least {TAIL_MIN_POINTS}")
+    elif fit is None:
+        out["word"] = "undetermined"
+        out["reason"] = "the log-log fit of the tail is degenerate"
     elif out["monotone"] == "no":
         out["word"] = "undetermined"
         out["reason"] = (f"the tail is not monotone (log-log residual rms "

@@ -39,6 +39,7 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from collections.abc import Mapping, Sequence
@@ -1090,8 +1091,8 @@ class GradientLinearization:
     theta_star: float
     field: str
     law: str = "gradient"
-    reading: dict = field(default_factory=dict)
-    params: dict = field(default_factory=dict)
+    reading: dict = dataclasses.field(default_factory=dict)
+    params: dict = dataclasses.field(default_factory=dict)
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready summary."""
