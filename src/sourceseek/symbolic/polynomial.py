@@ -33,6 +33,7 @@ from fractions import Fraction
 import sympy as sp
 
 from sourceseek.symbolic import symbols as S
+from sourceseek.symbolic.exprparse import as_expr
 
 __all__ = [
     "affine_line",
@@ -106,7 +107,7 @@ def nonnegativity_certificate(p: sp.Expr, strict: bool = False) -> str | None:
     str or None
         The certificate in words (None: no test applied; nothing is claimed).
     """
-    p0 = sp.sympify(p)
+    p0 = as_expr(p)  # a SymPy object or a number, never text
     p = sp.expand(p0)
     if not is_polynomial(p):
         return None
