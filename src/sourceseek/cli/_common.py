@@ -10,10 +10,9 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from sourceseek.core.errors import ParameterError
-from sourceseek.core.outputs import atomic_write, check_output_file, check_output_files
+from sourceseek.core.outputs import check_output_file, check_output_files
 from sourceseek.core.params import SETTABLE, parse_number, parse_set_assignments
 from sourceseek.core.readings import parse_reading_assignments
-from sourceseek.report.figsave import write_figure
 
 __all__ = [
     "add_force_option",
@@ -21,14 +20,12 @@ __all__ = [
     "check_plot_folder",
     "refuse_empty",
     "add_model_options",
-    "atomic_write",
     "emit_json",
     "model_options",
     "number",
     "positive_int",
     "positive_number",
     "warn",
-    "write_figure",
 ]
 
 

@@ -19,7 +19,6 @@ from sourceseek.cli._common import (
     number,
     positive_number,
     warn,
-    write_figure,
 )
 from sourceseek.core.errors import ParameterError
 
@@ -58,6 +57,7 @@ def run(args) -> int:
     for n in res.notes:
         warn(n)
     if args.plot:
+        from sourceseek.report.figsave import write_figure
         from sourceseek.report.plots import averaging_error_figure
 
         write_figure(averaging_error_figure(res), args.plot, force=args.force)

@@ -26,8 +26,10 @@ from typing import Any, cast
 import numpy as np
 
 from sourceseek.core.errors import IntegrationError
-from sourceseek.core.params import NEXUS_DITHER_LIMIT as PAPER_LIMIT  # [1] Sec. VI.B
-from sourceseek.core.params import SWEEPS
+from sourceseek.core.params import (
+    NEXUS_DITHER_LIMIT,  # [1] Sec. VI.B
+    SWEEPS,
+)
 from sourceseek.core.readings import Reading
 from sourceseek.report.build import Section, SectionContext
 from sourceseek.report.figsave import save_figure
@@ -190,7 +192,7 @@ def run(*, quick: bool = False, out: str | Path | None = None) -> dict:
     }
     # sensitivity to the assumed motor: the no-load speed that makes the yaw-rate limit
     # equal to the paper's 2 rad/s (the yaw-rate limit is proportional to it)
-    nl2 = dv.wheel_speed_no_load * PAPER_LIMIT / dv.yaw_rate_limit
+    nl2 = dv.wheel_speed_no_load * NEXUS_DITHER_LIMIT / dv.yaw_rate_limit
     variants = [dv.replace(wheel_speed_no_load=nl2)]
     if not quick:
         variants.append(dv.replace(wheel_speed_no_load=2 * dv.wheel_speed_no_load))
@@ -401,7 +403,7 @@ def figure_settling(res: dict):
         ax.semilogx(ws, list(s["T_s_first_entry"].values()), "o-", ms=3,
                     label=f"through the drive, no-load {s['wheel_speed_no_load']:.3g} rad/s "
                           f"(yaw limit {s['yaw_rate_limit']:.3g})")
-    ax.axvline(PAPER_LIMIT, color="grey", ls=":", lw=0.8)
+    ax.axvline(NEXUS_DITHER_LIMIT, color="grey", ls=":", lw=0.8)
     ax.set_xlabel("omega0 [rad/s] (dotted: the paper's 2 rad/s)")
     ax.set_ylabel("T_s, first entry [s] (missing: not reached)")
     ax.legend(fontsize=7)
@@ -432,7 +434,7 @@ def report_section(ctx: SectionContext) -> Section:
     ss = wf["state_space"]
     sec.blocks += render_template("drive_study", {
         "study": study, "fnd": fnd, "res": res, "wf": wf, "cv": res["cross_validation"],
-        "dv": study["drive"], "pv": pv, "paper_limit": PAPER_LIMIT, "pi": math.pi,
+        "dv": study["drive"], "pv": pv, "paper_limit": NEXUS_DITHER_LIMIT, "pi": math.pi,
         "sources": D.NexusDrive().sources,
         "low": min(wf["table"], key=lambda r: r["gain"]),
         "first_h": next(iter(ss)), "first_ss": next(iter(ss.values())),
