@@ -218,3 +218,71 @@ def test_corrected_model_first_order_on_the_parabolic_valley_with_unequal_C():
                               reading={"washout_init": "steady"})
     assert r.error_paper == [None] * 4
     assert 0.8 <= r.order_corrected <= 1.2
+
+
+@pytest.mark.slow
+def test_section_numbers_resolve_with_the_second_order_model_and_the_map(tmp_path, monkeypatch):
+    """Every number the section prints (with locked2 and the map) is the value at its key."""
+    import re
+
+    import sourceseek.report.sections.averaging_error as sec
+    from sourceseek.report.build import SectionContext
+    from sourceseek.report.document import iter_numbers, render_latex
+    from sourceseek.studies.averaging_map import validity_map
+
+    def tiny(*, quick=False):
+        out = {init: averaging_error_sweep("quadratic", sec.IC, omega0=(80.0, 160.0, 300.0),
+                                           T=1.5, reading={"washout_init": init},
+                                           keep_curves=True,
+                                           models=("paper", "locked1", "locked2"))
+               for init in ("rest", "steady")}
+        out["map"] = validity_map("quadratic", sec.IC, k2a=(0.6, 4.0), omega0=(100.0, 200.0),
+                                  T=1.0, models=("paper", "locked1", "locked2"),
+                                  reading={"washout_init": "steady"})
+        out["k2a_scan"] = []
+        return out
+
+    monkeypatch.setattr(sec, "run", tiny)
+    (tmp_path / "figures").mkdir()
+    s = sec.report_section(SectionContext(quick=False, out_dir=tmp_path,
+                                          figures_dir=tmp_path / "figures"))
+    root = {"averaging": s.results}
+    n = 0
+    for num in iter_numbers(s.blocks):
+        cur = root
+        for part in re.findall(r"[^.\[\]]+", num.key):
+            cur = cur[int(part)] if isinstance(cur, list) else cur[part]
+        assert cur == num.value, num.key
+        n += 1
+    assert n > 20
+    st = s.results["steady"]
+    assert st["order_locked2"] > 1.8 and st["locked2_ratio_at_top"]["ratio"] > 5
+    assert s.results["map"]["applies"]["locked2"] == [False, True]
+    tex = render_latex(s.blocks)
+    assert "second-order" in tex.lower() and "averaging_map" in tex
+
+
+def test_cli_averaging_map_json(capsys):
+    from sourceseek.cli import main
+
+    assert main(["averaging", "--map", "--k2a", "0.6", "4", "--omega0", "100", "200", "300",
+                 "--T", "1", "--model", "paper", "--model", "locked1", "--json",
+                 "--reading", "washout_init=steady"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["models"] == ["paper", "locked1"] and d["k2a"] == [0.6, 4.0]
+    assert d["a"] == pytest.approx([0.03, 0.2])
+    assert d["applies"]["locked1"] == [False, True]
+    assert d["errors"]["locked1"][0] == [None] * 3 and all(e > 0 for e in d["errors"]["locked1"][1])
+    e = d["errors"]["locked1"][1]
+    assert e[0] > e[1] > e[2]  # first order: the error falls with omega0 where it locks
+    assert d["orders"]["paper"][1]["word"] in ("tends to zero", "does not tend to zero",
+                                               "undetermined")
+
+
+def test_cli_k2a_needs_map(tmp_path):
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-m", "sourceseek.cli", "averaging", "--k2a", "2"],
+                       capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert p.returncode == 2 and "--k2a is an option of --map" in p.stderr

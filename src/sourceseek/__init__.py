@@ -43,10 +43,17 @@ _EXPORTS = {
     # studies
     "check_field": "sourceseek.studies.claims",
     "averaging_error_sweep": "sourceseek.studies.averaging_error",
+    "averaging_models": "sourceseek.studies.averaging_error",
+    "validity_map": "sourceseek.studies.averaging_map",
+    "unlocked_error": "sourceseek.studies.averaging_regimes",
+    "dither_a_error": "sourceseek.studies.averaging_regimes",
     "drive_study": "sourceseek.studies.drive_loop",
     "analyze_fan": "sourceseek.studies.fan",
     "monte_carlo": "sourceseek.studies.lab",
     "run_audit": "sourceseek.studies.audit",
+    "basins_study": "sourceseek.studies.basins",
+    "compare_laws": "sourceseek.studies.compare",
+    "peer_examples": "sourceseek.studies.compare",
     # the report
     "build_report": "sourceseek.report.build",
     "run_figure": "sourceseek.report.figures",

@@ -5,7 +5,10 @@ models are integrated from the same initial condition: the paper's averaged
 system (Appendix, as printed) and the corrected, phase-locked averaged model.
 The error is e(omega0) = max over t in [0, T] of ||zbar(t) - zhat(t)||, with
 zbar the one-period moving average of the position; the order p of
-e ~ omega0^(-p) is fitted for both models.
+e ~ omega0^(-p) is fitted for both models. ``--model`` adds the second-order
+locked model (``locked2``), the unlocked (k2 a < 1) and the dither-amplitude-a
+models (``unlocked``, ``dither_a``), or ``all``; each model run adds
+``error_<model>`` and ``order_<model>`` to the JSON.
 """
 
 from __future__ import annotations
@@ -23,7 +26,9 @@ from sourceseek.cli._common import (
 from sourceseek.core.errors import ParameterError
 
 NAME = "averaging"
-HELP = "averaging error of the ESC loop vs omega0: paper's and corrected averaged models"
+HELP = "averaging error of the ESC loop vs omega0: the paper's and the corrected averaged models"
+#: The choices of --model (kept here so that the verb's options import nothing heavy).
+MODEL_CHOICES = ("paper", "locked1", "locked2", "unlocked", "dither_a", "all")
 ORDER = 40
 
 
@@ -37,8 +42,16 @@ def add_arguments(p):
     add_model_options(p)
     p.add_argument("--omega0", nargs="+", type=positive_number, metavar="W",
                    help="dither frequencies [rad/s] (default: 8 log-spaced from 3 to 300)")
-    p.add_argument("--T", type=positive_number, default=30.0, metavar="SECONDS",
-                   help="horizon of the comparison [s] (default 30)")
+    p.add_argument("--T", type=positive_number, default=None, metavar="SECONDS",
+                   help="horizon of the comparison [s] (default 30; 4 with --map)")
+    p.add_argument("--model", action="append", choices=MODEL_CHOICES, metavar="MODEL",
+                   help="averaged model to measure: " + "|".join(MODEL_CHOICES)
+                        + "; repeatable (default: paper and locked1, the corrected model)")
+    p.add_argument("--map", action="store_true",
+                   help="the validity map over (k2 a, omega0): every model of --model "
+                        "(default all) on the --k2a x --omega0 grid (default 12 x 12, T = 4 s)")
+    p.add_argument("--k2a", nargs="+", type=positive_number, metavar="K2A",
+                   help="values of k2 a for --map (a = k2a / k2; default 12 from 0.3 to 10)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--plot", metavar="FILE", help="save the log-log plot of e vs omega0")
     add_force_option(p)
@@ -46,14 +59,20 @@ def add_arguments(p):
 
 def run(args) -> int:
     """Run the sweep."""
-    from sourceseek.studies.averaging_error import DEFAULT_OMEGA0, averaging_error_sweep
+    from sourceseek.studies.averaging_error import averaging_models, resolve_models
 
     values, reading = model_options(args)
     if "omega0" in values:
         raise ParameterError("use --omega0 W ... for the dither frequencies, not --set omega0")
     check_plot_file(args.plot, force=args.force)
-    res = averaging_error_sweep(args.field, tuple(args.ic), omega0=args.omega0 or DEFAULT_OMEGA0,
-                                T=args.T, params=args.params, set_values=values, reading=reading)
+    if args.map:
+        return _run_map(args, values, reading)
+    if args.k2a:
+        raise ParameterError("--k2a is an option of --map")
+    names = resolve_models(args.model)
+    res = averaging_models(args.field, tuple(args.ic), models=names, omega0=args.omega0,
+                           T=30.0 if args.T is None else args.T, params=args.params,
+                           set_values=values, reading=reading)
     for n in res.notes:
         warn(n)
     if args.plot:
@@ -90,6 +109,15 @@ def run(args) -> int:
                   f"{spi['Delta_definition']} = {spi['Delta']:.3g}, A = {spi['A']}): "
                   f"{min(spi['eps']):.3g} to {max(spi['eps']):.3g}, small (<= "
                   f"{spi['threshold']:g}): {spi['small']}")
+        for name in res.models_run:
+            if name in ("paper", "locked1"):
+                continue
+            mr = res.model_results[name]
+            errs = ", ".join("failed" if e is None else f"{e:.4g}" for e in mr["errors"])
+            print(f"{name} model: errors [m] {errs}; order {od(mr.get('order'))} "
+                  f"{ci(mr.get('order_ci'))}; {mr.get('verdict', '')}")
+            if not mr.get("applies", True):
+                print(f"  not applicable: {mr.get('reason', '')}")
         for name, m in res.models.items():
             if m:
                 print(f"{name}: law {m['law']}, reading {m['reading']}"
@@ -97,4 +125,36 @@ def run(args) -> int:
         for i, msg in enumerate(res.failures):
             if msg:
                 print(f"omega0 = {res.omega0[i]:g}: {msg}")
+    return 0
+
+
+def _run_map(args, values, reading) -> int:
+    """``--map``: the validity map."""
+    from sourceseek.studies.averaging_map import DEFAULT_K2A, DEFAULT_MAP_OMEGA0, validity_map
+
+    T = 4.0 if args.T is None else args.T
+    vm = validity_map(args.field, tuple(args.ic), k2a=args.k2a or DEFAULT_K2A,
+                      omega0=args.omega0 or DEFAULT_MAP_OMEGA0, T=T,
+                      models=args.model or ("all",), params=args.params, set_values=values,
+                      reading=reading)
+    for n in vm.notes:
+        warn(n)
+    if args.plot:
+        from sourceseek.report.figsave import write_figure
+        from sourceseek.report.plots import averaging_map_figure
+
+        write_figure(averaging_map_figure(vm), args.plot, force=args.force)
+    if args.json:
+        emit_json({**vm.to_dict(), "warnings": list(vm.notes)})
+        return 0
+    print(f"validity map: field {vm.field}, ic {vm.ic}, T = {vm.T:g} s, k2 = {vm.k2:g}, "
+          f"reading {vm.reading}")
+    for m in vm.models:
+        print(f"model {m}:")
+        for i, x in enumerate(vm.k2a):
+            o = vm.orders[m][i]
+            errs = " ".join("   -   " if e is None else f"{e:7.2g}" for e in vm.errors[m][i])
+            tag = "applies" if vm.applies[m][i] else "n/a"
+            order = "n/a" if o["order"] is None else f"{o['order']:.3g}"
+            print(f"  k2a {x:7.3g} [{tag}] {errs}  order {order} ({o['word']})")
     return 0

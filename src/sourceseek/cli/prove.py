@@ -9,13 +9,18 @@ from sourceseek.cli._common import emit_json
 from sourceseek.core.readings import parse_reading_assignments
 
 NAME = "prove"
-HELP = "run the executable proof of Proposition 1 or 2"
+HELP = "run an executable proof: Proposition 1 or 2, or an averaged model's"
 ORDER = 10
 
 
 def add_arguments(p):
     """Options of ``sourceseek prove``."""
-    p.add_argument("proposition", choices=["prop1", "prop2"], help="which proposition")
+    from sourceseek.proofs import PROOFS
+
+    p.add_argument("proposition", choices=list(PROOFS),
+                   help="which proposition (prop1, prop2) or averaged model (locked2: the "
+                        "second-order phase-locked model; unlocked: k2 a < 1; dither_a: the "
+                        "dither-amplitude-a reading)")
     p.add_argument("--json", action="store_true", help="print the steps as JSON")
     p.add_argument("--reading", action="append", default=[], metavar="KEY=VALUE",
                    help="prove under another reading, e.g. grad_perp=plus90")

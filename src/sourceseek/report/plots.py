@@ -14,11 +14,20 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-__all__ = ["averaging_error_figure"]
+__all__ = ["averaging_error_figure", "averaging_map_figure"]
+
+_MODEL_COLORS = {"locked2": "tab:green", "unlocked": "tab:purple", "dither_a": "tab:orange"}
+_MODEL_NAMES = {"paper": "paper's averaged system", "locked1": "first-order locked",
+                "locked2": "second-order locked", "unlocked": "unlocked (torus average)",
+                "dither_a": "dither amplitude a"}
 
 
 def averaging_error_figure(results, labels=None):
-    """Log-log plot of e(omega0) for the paper's and the corrected averaged models.
+    """Log-log plot of e(omega0) for the paper's, the corrected and any further models.
+
+    The further models are those of ``res.model_results`` other than ``paper`` and
+    ``locked1`` (the second-order locked model, the unlocked and the dither-a models), each
+    drawn over its own frequencies with its fitted order.
 
     Parameters
     ----------
@@ -60,8 +69,69 @@ def averaging_error_figure(results, labels=None):
                 ww = np.geomspace(w[ok].min(), w[ok].max(), 50)
                 ax.loglog(ww, np.exp(logc) * ww ** (-p), ls=":", color="k", lw=0.8,
                           label=f"least-squares fit, order {p:.2f}{lab}")
+        extra = getattr(res, "model_results", {}) or {}
+        for name, mr in extra.items():
+            if name in ("paper", "locked1"):
+                continue
+            ww = np.asarray(mr.get("omega0", res.omega0), dtype=float)
+            e = np.array([np.nan if x is None else x for x in mr.get("errors", [])], dtype=float)
+            if len(e) != len(ww):
+                continue
+            ok = np.isfinite(e) & (e > 0)
+            if not ok.any():
+                continue
+            order = mr.get("order")
+            txt = "" if order is None else f", order {order:.2f}"
+            ax.loglog(ww[ok], e[ok], marker=markers[i % 4], ls=ls, lw=0.6,
+                      color=_MODEL_COLORS.get(name, "tab:gray"),
+                      label=f"{_MODEL_NAMES.get(name, name)}{lab}{txt}")
     ax.set_xlabel(r"dither frequency $\omega_0$ [rad/s]")
     ax.set_ylabel(r"averaging error $e(\omega_0)$ [m]")
     ax.grid(True, which="both", lw=0.3)
     ax.legend(fontsize=7)
+    return fig
+
+
+def averaging_map_figure(vmap):
+    """The validity map: log10 of each model's averaging error over (k2 a, omega0).
+
+    One panel per model; a cell is blank where the error could not be measured, and a row
+    whose regime does not hold (the model's own test) is crossed out.
+
+    Parameters
+    ----------
+    vmap : ValidityMap
+        From :func:`sourceseek.studies.averaging_map.validity_map`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    n = len(vmap.models)
+    cols = min(n, 3)
+    rows = (n + cols - 1) // cols
+    fig = Figure(figsize=(4.2 * cols, 3.6 * rows), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(rows, cols)).ravel()
+    w = np.asarray(vmap.omega0, dtype=float)
+    k = np.asarray(vmap.k2a, dtype=float)
+    allv = [e for m in vmap.models for row in vmap.errors[m] for e in row
+            if e is not None and e > 0]
+    vmin, vmax = (np.log10(min(allv)), np.log10(max(allv))) if allv else (-3.0, 0.0)
+    for ax, m in zip(axes, vmap.models, strict=False):
+        z = np.array([[np.nan if e is None or e <= 0 else np.log10(e) for e in row]
+                      for row in vmap.errors[m]], dtype=float)
+        im = ax.pcolormesh(np.arange(len(w) + 1), np.arange(len(k) + 1), z, vmin=vmin,
+                           vmax=vmax, cmap="viridis", shading="flat")
+        for i, ok in enumerate(vmap.applies[m]):
+            if not ok:
+                ax.plot([0, len(w)], [i + 0.5, i + 0.5], color="r", lw=0.8)
+        ax.set_xticks(np.arange(len(w)) + 0.5, [f"{x:.3g}" for x in w], rotation=90,
+                      fontsize=6)
+        ax.set_yticks(np.arange(len(k)) + 0.5, [f"{x:.3g}" for x in k], fontsize=6)
+        ax.set_title(_MODEL_NAMES.get(m, m), fontsize=9)
+        ax.set_xlabel(r"$\omega_0$ [rad/s]", fontsize=8)
+        ax.set_ylabel(r"$k_2 a$", fontsize=8)
+        fig.colorbar(im, ax=ax, label=r"$\log_{10} e$ [m]")
+    for ax in axes[n:]:
+        ax.set_visible(False)
     return fig

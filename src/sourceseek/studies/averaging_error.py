@@ -14,9 +14,16 @@ from the same initial condition:
   physical time, started from (z(0) - z*, cos theta0, sin theta0) with
   theta* = 0 (the only value for which its equations follow);
 - the corrected, phase-locked averaged model of
-  :func:`sourceseek.symbolic.averaging.phase_locked_model`, started from the end of the
-  locking layer, plus the layer's decaying correction (composite
-  approximation).
+  :func:`sourceseek.symbolic.averaging.phase_locked_model` (``locked1``), started from the
+  end of the locking layer, plus the layer's decaying correction (composite
+  approximation);
+- on request (``models``), the second-order phase-locked model of
+  :func:`sourceseek.symbolic.averaging_second_order.second_order_locked_model`
+  (``locked2``). Its error is measured through the near-identity map: the model's
+  trajectory is mapped back to the loop's position (zbar + R(tau, psi0) + the O(1/omega0)
+  periodic terms, plus the matched locking layer to first order in 1/omega0), and the
+  same one-period moving average is applied to it as to the full loop, so that
+  e = max_t || zbar(t) - zhat_avg(t) || with zhat_avg the model's moving average.
 
 The order p is fitted by least squares to log e = log C - p log omega0. Each
 full-loop integration is repeated at a tolerance 100 times tighter; the
@@ -54,10 +61,14 @@ from sourceseek.symbolic import symbols as S
 from sourceseek.symbolic.fields import Field
 
 __all__ = [
+    "ALL_MODELS",
+    "DEFAULT_MODELS",
     "DEFAULT_OMEGA0",
+    "SWEEP_MODELS",
     "ERROR_DEFINITION",
     "AveragingErrorResult",
     "averaging_error_sweep",
+    "averaging_models",
     "fit_order",
     "fit_order_ci",
     "small_perturbation",
@@ -71,6 +82,19 @@ ERROR_DEFINITION = (
     "e(omega0) = max over sample times t in [0, T] of ||zbar(t) - zhat(t)||, with zbar(t) = "
     "(omega0/2pi) * integral from t to t + 2pi/omega0 of z(s) ds (the paper's z_avg with k = 1) "
     "and zhat the position of the averaged model from the same initial condition"
+)
+#: The averaged models this sweep measures itself, and those it runs by default.
+SWEEP_MODELS = ("paper", "locked1", "locked2")
+#: Every averaged model: those of the sweep, then the unlocked (k2 a < 1) and the
+#: dither-amplitude-a models of :mod:`sourceseek.studies.averaging_regimes`.
+ALL_MODELS = (*SWEEP_MODELS, "unlocked", "dither_a")
+_REGIME_FUNCTIONS = {"unlocked": "unlocked_error", "dither_a": "dither_a_error"}
+DEFAULT_MODELS = ("paper", "locked1")
+#: How the second-order model's error is measured (against the full loop's moving average).
+LOCKED2_DEFINITION = (
+    "through the near-identity map: zhat(t) = zbar2(t) + R(omega0 t, psi0) + (x1_c + R_psi "
+    "phi1)(omega0 t, xbar)/omega0 plus the matched locking layer (to first order in "
+    "1/omega0), and the same one-period moving average applied to zhat as to the full loop"
 )
 _SAMPLES_TARGET = 400
 #: An error "tends to zero" when, over the tail (the :data:`TAIL_POINTS` highest frequencies),
@@ -115,6 +139,11 @@ class AveragingErrorResult:
         C Delta / A at the study's inputs, per omega0 (:func:`small_perturbation`).
     models : dict
         The law, reading and parameters each error's averaged model was computed under.
+    models_run : list of str
+        The models measured (names of :data:`SWEEP_MODELS`).
+    model_results : dict
+        Per model run: ``errors``, ``order``, ``order_ci``, ``verdict``, ``evidence``
+        (:func:`tail_evidence`), ``applies``, ``reason``, ``definition``.
     notes : list of str
         Applicability of each model, and caveats.
     wall_time_s : float
@@ -153,12 +182,22 @@ class AveragingErrorResult:
     # dataclasses.field: the attribute `field` above shadows the name in this class body
     notes: list[str] = dataclasses.field(default_factory=list)
     wall_time_s: float = 0.0
+    models_run: list[str] = dataclasses.field(default_factory=list)
+    model_results: dict = dataclasses.field(default_factory=dict)
     curves: dict = dataclasses.field(default_factory=dict, repr=False)
 
     def to_dict(self) -> dict:
-        """JSON-ready dictionary (without the curves)."""
+        """JSON-ready dictionary (without the curves).
+
+        Besides the fields, ``error_<model>`` and ``order_<model>`` for each model run
+        (``locked1`` is the corrected model: the same numbers as ``error_corrected``).
+        """
         d = asdict(self)
         d.pop("curves")
+        for name in self.models_run:
+            mr = self.model_results.get(name, {})
+            d.setdefault(f"error_{name}", mr.get("errors"))
+            d.setdefault(f"order_{name}", mr.get("order"))
         return d
 
 
@@ -431,6 +470,7 @@ def averaging_error_sweep(
     rtol: float = 1e-9,
     atol: float = 1e-11,
     keep_curves: bool = False,
+    models: Sequence[str] = DEFAULT_MODELS,
 ) -> AveragingErrorResult:
     """Measure the averaging error of the paper's and the corrected averaged models.
 
@@ -455,6 +495,11 @@ def averaging_error_sweep(
         Tolerances of the full-loop integration (the check runs at 1/100).
     keep_curves : bool
         Keep zbar and the predictions per omega0 in ``result.curves`` (for plots).
+    models : sequence of str
+        Which of :data:`SWEEP_MODELS` to measure (default: the paper's and the first-order
+        locked model, ``locked1``, whose numbers are ``error_corrected``). ``locked2`` adds
+        the second-order locked model, measured as :data:`LOCKED2_DEFINITION` says. The
+        paper's and the first-order model's keys are filled in any case.
 
     Returns
     -------
@@ -463,23 +508,38 @@ def averaging_error_sweep(
         by name), so sections of the report that ask for the same study share
         one computation; a copy is returned.
     """
+    models = _check_models(models)
     key = None
     if isinstance(field, str):
         rd_items = tuple(sorted((reading.to_dict() if isinstance(reading, Reading)
                                  else dict(reading or {})).items()))
         key = (field, tuple(float(x) for x in ic), tuple(float(w) for w in omega0), float(T),
                params, tuple(sorted(dict(set_values or {}).items())), rd_items, rtol, atol,
-               keep_curves)
+               keep_curves, models)
         if key in _MEMO:
             return copy.deepcopy(_MEMO[key])
     res = _sweep(field, ic, omega0=omega0, T=T, params=params, set_values=set_values,
-                 reading=reading, rtol=rtol, atol=atol, keep_curves=keep_curves)
+                 reading=reading, rtol=rtol, atol=atol, keep_curves=keep_curves, models=models)
     if key is not None:
         _MEMO[key] = copy.deepcopy(res)
     return res
 
 
-def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, keep_curves):
+def _check_models(models: Sequence[str]) -> tuple[str, ...]:
+    if isinstance(models, str):
+        models = (models,)
+    out = []
+    for m in models:
+        if m not in SWEEP_MODELS:
+            raise ParameterError(f"unknown averaged model {m!r} for this sweep (known: "
+                                 f"{', '.join(SWEEP_MODELS)})")
+        if m not in out:
+            out.append(m)
+    return tuple(out)
+
+
+def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, keep_curves,
+           models=DEFAULT_MODELS):
     start = time.perf_counter()
     T = check_positive("T (horizon)", T)
     omegas = [check_positive("omega0", w) for w in omega0]
@@ -516,6 +576,19 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
             corrected = codegen.compile_closed_loop(pl.loop())
             layer = codegen.compile_closed_loop(averaging.initial_layer_loop(pl))
             kappa = orbit["kappa"]
+    l2 = None
+    l2_reason = ""
+    if "locked2" in models:
+        if pl is None:
+            l2_reason = "the first-order locked model does not apply (see the notes)"
+        else:
+            try:
+                l2 = _Locked2(fld, rd)
+            except ValueError as exc:
+                l2_reason = str(exc)
+        if l2 is None:
+            notes.append(f"second-order locked model not applicable: {l2_reason}")
+    el2: list[float | None] = []
     ep, ec, se, fails = [], [], [], []
     curves = {}
     for w in omegas:
@@ -527,6 +600,7 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
         except IntegrationError as exc:
             ep.append(None)
             ec.append(None)
+            el2.append(None)
             se.append(None)
             fails.append(f"full closed loop failed: {exc}")
             continue
@@ -547,9 +621,18 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
             curve["corrected"] = zc
         else:
             ec.append(None)
+        if l2 is not None:
+            z2 = l2.prediction(ic, vals, t, omega0=w, kappa=kappa)
+            el2.append(float(np.max(np.linalg.norm(zbar - z2, axis=1))))
+            curve["locked2"] = z2
+        else:
+            el2.append(None)
         if keep_curves:
             curves[w] = curve
-    for w, s, e1, e2 in zip(omegas, se, ep, ec, strict=True):
+    for w, s, e1, e2, e3 in zip(omegas, se, ep, ec, el2 or [None] * len(omegas), strict=True):
+        if s is not None and e3 is not None and s > 1e-2 * e3:
+            notes.append(f"omega0 = {w:g}: solver error {s:.2g} m is not small against the "
+                         f"second-order model's averaging error {e3:.2g} m")
         worst = max([x for x in (e1, e2) if x is not None], default=None)
         if s is not None and worst is not None and s > 1e-2 * worst:
             notes.append(f"omega0 = {w:g}: solver error {s:.2g} m is not small against the "
@@ -575,7 +658,7 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
                                  [p[1] for p in _usable(omegas, v)[-TAIL_POINTS:]])
                  for k, v in (("paper", ep), ("corrected", ec))}
     pvals = {k: float(v) for k, v in base.items() if k != "omega0"}
-    models = {
+    models_info = {
         "paper": {"model": "the paper's averaged system (Appendix, as printed), physical time",
                   "law": "esc (averaged)", "reading": None,
                   "reading_note": "the printed system has no reading; it is started with "
@@ -586,6 +669,29 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
                       "params": pvals} if pl is not None else None,
         "full_loop": {"law": "esc", "reading": rd.to_dict(), "params": pvals},
     }
+    if "locked2" in models:
+        models_info["locked2"] = ({"model": "second-order phase-locked averaged model plus the "
+                                            "locking layer to first order in 1/omega0",
+                                   "law": "esc (averaged)", "reading": rd.to_dict(),
+                                   "params": pvals, "definition": LOCKED2_DEFINITION}
+                                  if l2 is not None else None)
+    series = {"paper": (ep, coeffs is not None, "" if coeffs else
+                        "defined for J = J* - c1 (z1-z1*)^2 - c2 (z2-z2*)^2 only"),
+              "locked1": (ec, pl is not None, "" if pl is not None else
+                          "; ".join(n for n in notes if n.startswith("corrected model"))),
+              "locked2": (el2, l2 is not None, l2_reason)}
+    model_results = {}
+    for name in models:
+        errs, applies, why = series[name]
+        if name == "locked2" and not el2:
+            errs = [None] * len(omegas)
+        fit = fit_order_ci(omegas, errs)
+        ev = tail_evidence(omegas, errs)
+        model_results[name] = {
+            "errors": list(errs), "order": fit_order(omegas, errs),
+            "order_ci": fit["ci"] if fit else None, "verdict": ev["verdict"],
+            "evidence": ev, "applies": applies, "reason": why,
+            "definition": LOCKED2_DEFINITION if name == "locked2" else ERROR_DEFINITION}
     return AveragingErrorResult(
         omega0=omegas,
         error_paper=ep,
@@ -608,7 +714,9 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
         tail_paper=tails["paper"],
         tail_corrected=tails["corrected"],
         small_perturbation=sp_info,
-        models=models,
+        models=models_info,
+        models_run=list(models),
+        model_results=model_results,
         definition=ERROR_DEFINITION,
         solver_error=se,
         failures=fails,
@@ -621,6 +729,164 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
         wall_time_s=time.perf_counter() - start,
         curves=curves,
     )
+
+
+class _Locked2:
+    """The compiled second-order locked model: outer loop, layer loop, matching functions."""
+
+    def __init__(self, fld: Field, rd: Reading):
+        from sourceseek.symbolic import averaging_second_order as A2
+
+        m2 = A2.second_order_locked_model(fld, rd)
+        self.outer = codegen.compile_closed_loop(m2.loop())
+        self.layer = codegen.compile_closed_loop(m2.layer_loop())
+        mf = m2.matching_functions()
+        self.args = mf["args"]
+        self.F1 = codegen.numpy_function(list(mf["F1"]), mf["args"])
+        self.x1 = codegen.numpy_function(list(mf["x1"]), mf["args"])
+        self.mean_lift = codegen.numpy_function(list(mf["mean_lift"]), mf["args"])
+
+    def prediction(self, ic, vals, t, *, omega0, kappa) -> np.ndarray:
+        """The model's one-period moving average of the position on the sample times `t`.
+
+        The composite approximation to first order in 1/omega0 beyond the first-order
+        model: the outer solution's moving average (its position integrals, through the
+        near-identity map) plus the layer's moving average minus the common part, with the
+        outer initial state matched to the layer, xbar(0) = x_inf + K / omega0.
+        """
+        dt = float(t[1] - t[0]) if len(t) > 1 else 2 * math.pi / omega0
+        m = max(1, round(2 * math.pi / omega0 / dt))
+        dtau = 2 * math.pi / m
+        n_layer = m * (int(math.ceil((60.0 / kappa) / (2 * math.pi))) + 2)
+        lt = integrate(self.layer, ic, vals, n_layer * dtau, samples=n_layer + 1, rtol=1e-12,
+                       atol=1e-13, method="cvodes")
+        p = self.layer.parameter_vector(vals)
+        tau_end = float(lt.t[-1])
+        x_inf = lt.x[-1, 1:4]
+        Y1_end = lt.x[-1, 5:8]
+        F1 = np.array(self.F1(tau_end, *x_inf, *p), dtype=float)
+        x1_end = np.array(self.x1(tau_end, *x_inf, *p), dtype=float)
+        K = Y1_end - tau_end * F1 - x1_end
+        x0 = x_inf + K / omega0
+        K_t = len(t) - 1
+        out = integrate(self.outer, ic, dict(vals, zbar1_0=float(x0[0]), zbar2_0=float(x0[1]),
+                                             etabar_0=float(x0[2])),
+                        (K_t + m) * dt, samples=K_t + m + 1, rtol=1e-11, atol=1e-13,
+                        method="cvodes", max_steps=1_000_000)
+        i1 = out.state_names.index("I1")
+        I = out.x[:, i1:i1 + 2]
+        zbar = (I[m:m + K_t + 1] - I[:K_t + 1]) / (m * dt)
+        # the layer's moving average minus the common part's, where the layer still acts
+        Q0, Q1 = lt.x[:, 8:10], lt.x[:, 10:12]
+        n_corr = n_layer - m + 1
+        lbar = ((Q0[m:m + n_corr] - Q0[:n_corr])
+                + (Q1[m:m + n_corr] - Q1[:n_corr]) / omega0) / (2 * math.pi)
+        taus = lt.t[:n_corr]
+        mean_lift = np.array(self.mean_lift(0.0, *x_inf, *p), dtype=float)
+        common = (x_inf[:2][None, :]
+                  + (K[:2][None, :] + (taus[:, None] + math.pi) * F1[:2][None, :]
+                     + mean_lift[None, :]) / omega0)
+        k = min(len(t), n_corr)
+        zbar[:k] += lbar[:k] - common[:k]
+        return zbar
+
+
+def resolve_models(models: Sequence[str] | str | None) -> tuple[str, ...]:
+    """The model names asked for: ``all`` is every one of :data:`ALL_MODELS`.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown name.
+    """
+    if models is None:
+        return DEFAULT_MODELS
+    if isinstance(models, str):
+        models = (models,)
+    out: list[str] = []
+    for m in models:
+        names = ALL_MODELS if m == "all" else (m,)
+        for n in names:
+            if n not in ALL_MODELS:
+                raise ParameterError(f"unknown averaged model {n!r} (known: "
+                                     f"{', '.join(ALL_MODELS)}, all)")
+            if n not in out:
+                out.append(n)
+    return tuple(out)
+
+
+def averaging_models(
+    field: str | Field = "quadratic",
+    ic: Sequence[float] = (-7.0, 6.0, 90.0),
+    *,
+    models: Sequence[str] | str | None = None,
+    omega0: Sequence[float] | None = None,
+    T: float = 30.0,
+    params: str | None = None,
+    set_values: Mapping[str, float] | None = None,
+    reading: Reading | Mapping[str, str] | None = None,
+    keep_curves: bool = False,
+) -> AveragingErrorResult:
+    """The averaging error of each averaged model asked for, against the full loop.
+
+    Runs :func:`averaging_error_sweep` (the paper's and the first-order locked models in
+    any case, the second-order one if asked), then, for ``unlocked`` and ``dither_a``, the
+    functions of :mod:`sourceseek.studies.averaging_regimes` (their own horizons and
+    error definitions, recorded with their results). Each model's results land in
+    ``model_results[name]`` and, in :meth:`AveragingErrorResult.to_dict`, as
+    ``error_<name>`` and ``order_<name>``.
+
+    Parameters
+    ----------
+    models : sequence of str or str, optional
+        Names of :data:`ALL_MODELS`, or ``all`` (default: :data:`DEFAULT_MODELS`).
+    Others
+        As :func:`averaging_error_sweep` (omega0 default: :data:`DEFAULT_OMEGA0`).
+
+    Returns
+    -------
+    AveragingErrorResult
+
+    Raises
+    ------
+    ParameterError
+        For an unknown model, or a model whose module is not available.
+    """
+    names = resolve_models(models)
+    res = averaging_error_sweep(field, ic, omega0=omega0 or DEFAULT_OMEGA0, T=T, params=params,
+                                set_values=set_values, reading=reading, keep_curves=keep_curves,
+                                models=tuple(n for n in names if n in SWEEP_MODELS)
+                                or DEFAULT_MODELS)
+    for name in names:
+        if name in SWEEP_MODELS:
+            continue
+        fn = _regime_function(name)
+        kw: dict[str, Any] = {"T": T, "params": params, "set_values": set_values,
+                              "reading": reading}
+        if omega0 is not None:
+            kw["omega0"] = omega0
+        mr = fn(field, ic, **kw)
+        d = mr.to_dict()
+        d.setdefault("errors", list(mr.errors))
+        d.setdefault("order", mr.order)
+        res.model_results[name] = d
+        res.models_run.append(name)
+        if not mr.applies:
+            res.notes.append(f"{name} model not applicable: {mr.reason}")
+    return res
+
+
+def _regime_function(name: str):
+    """The function of :mod:`sourceseek.studies.averaging_regimes` measuring model `name`."""
+    import importlib
+
+    fname = _REGIME_FUNCTIONS[name]
+    try:
+        mod = importlib.import_module("sourceseek.studies.averaging_regimes")
+        return getattr(mod, fname)
+    except (ImportError, AttributeError):
+        raise ParameterError(f"the {name} model is not available: "
+                             f"sourceseek.studies.averaging_regimes.{fname} is missing") from None
 
 
 def _corrected_prediction(corrected, layer, ic, vals, t, *, omega0, kappa) -> np.ndarray:

@@ -4,8 +4,9 @@ For the Sec. V ESC parameters on the quadratic map, from the first initial
 condition of Sec. V, the averaging error e(omega0) of the paper's averaged
 system and of the corrected, phase-locked averaged model is measured over a
 log-spaced omega0 sweep, under both readings of the washout's initial state,
-and the order p of e ~ omega0^(-p) is fitted. In the full run, a scan over
-k2 a shows the corrected model's domain of validity (k2 a > 1).
+and the order p of e ~ omega0^(-p) is fitted. In the full run, the second-order
+phase-locked model (measured through the near-identity map) is added, and a scan
+over k2 a shows the corrected model's domain of validity (k2 a > 1).
 
 Run standalone: ``python analysis/averaging_error.py [--quick] [--out DIR]``.
 
@@ -40,6 +41,10 @@ K2A_SCAN_A = (0.075, 0.2, 0.5, 0.04)
 K2A_OMEGA0 = (40.0, 80.0, 160.0, 320.0)
 K2A_T = 10.0
 K2A_READING = {"washout_init": "steady"}
+#: The validity map of the full report: 6 x 6 cells (the CLI's --map default is 12 x 12).
+MAP_K2A = (0.4, 0.6, 0.8, 2.0, 4.0, 8.0)
+MAP_OMEGA0 = (40.0, 65.0, 105.0, 170.0, 275.0, 445.0)
+MAP_T = 4.0
 
 
 def run(*, quick: bool = False) -> dict:
@@ -48,19 +53,29 @@ def run(*, quick: bool = False) -> dict:
     Parameters
     ----------
     quick : bool
-        Reduced run: 3 frequencies, T = 8 s, no k2 a scan.
+        Reduced run: 3 frequencies, T = 8 s, no second-order model, no k2 a scan.
 
     Returns
     -------
     dict
-        ``{"rest": AveragingErrorResult, "steady": ..., "k2a_scan": [...]}``.
+        ``{"rest": AveragingErrorResult, "steady": ..., "k2a_scan": [...], "map":
+        ValidityMap or None}``.
     """
     omegas = QUICK_OMEGA0 if quick else DEFAULT_OMEGA0
     T = 8.0 if quick else 30.0
     out: dict[str, object] = {}
+    # the second-order model's derivation takes about a minute: the full run only
+    models = ("paper", "locked1") if quick else ("paper", "locked1", "locked2")
     for init in ("rest", "steady"):
         out[init] = averaging_error_sweep("quadratic", IC, omega0=omegas, T=T,
-                                          reading={"washout_init": init}, keep_curves=True)
+                                          reading={"washout_init": init}, keep_curves=True,
+                                          models=models)
+    out["map"] = None
+    if not quick:
+        from sourceseek.studies.averaging_map import validity_map
+
+        out["map"] = validity_map("quadratic", IC, k2a=MAP_K2A, omega0=MAP_OMEGA0, T=MAP_T,
+                                  reading=dict(K2A_READING))
     scan = []
     if not quick:
         for a in K2A_SCAN_A:
@@ -86,6 +101,9 @@ def _trajectory_figure(res, figures_dir, name):
         if "corrected" in c:
             ax.plot(c["corrected"][:, 0], c["corrected"][:, 1], "b:", lw=1.4,
                     label="corrected averaged")
+        if "locked2" in c:
+            ax.plot(c["locked2"][:, 0], c["locked2"][:, 1], "g-.", lw=1.0,
+                    label="second-order locked (moving average)")
         ax.plot([0], [0], "k*", ms=8)
         ax.set_title(rf"$\omega_0$ = {w:g} rad/s")
         ax.set_xlabel("z1 [m]")
@@ -103,7 +121,16 @@ def _ci(ci) -> str:
 def report_section(ctx):
     """The report section: table, figures, fitted orders, verdicts."""
     from sourceseek.report.build import Section
-    from sourceseek.report.document import Code, Figure, Heading, Num, Para, Table, joined
+    from sourceseek.report.document import (
+        Code,
+        Figure,
+        Heading,
+        Math,
+        Num,
+        Para,
+        Table,
+        joined,
+    )
 
     res = run(quick=ctx.quick)
     sec = Section(REPORT_SECTION["id"], REPORT_SECTION["title"], REPORT_SECTION["order"])
@@ -117,6 +144,9 @@ def report_section(ctx):
         r = res[init]
         key = f"averaging.{init}"
         R[init] = r.to_dict()
+        has2 = "locked2" in r.models_run
+        l2 = r.model_results.get("locked2", {})
+        e2 = l2.get("errors") or [None] * len(r.omega0)
         rows = []
         for i, w in enumerate(r.omega0):
             def cell(v, k, i=i, key=key):
@@ -124,14 +154,23 @@ def report_section(ctx):
             rows.append([Num(f"{key}.omega0[{i}]", w, ".4g"),
                          cell(r.error_paper[i], "error_paper"),
                          cell(r.error_corrected[i], "error_corrected"),
+                         *([cell(e2[i], "error_locked2")] if has2 else []),
                          cell(r.solver_error[i], "solver_error")])
+        ratio = None
+        if has2:
+            both = [(w, e1, x) for w, e1, x in zip(r.omega0, r.error_corrected, e2, strict=True)
+                    if e1 is not None and x is not None and x > 0]
+            if both:
+                ratio = {"omega0": both[-1][0], "ratio": both[-1][1] / both[-1][2]}
+            R[init]["locked2_ratio_at_top"] = ratio
         blocks += [
             Heading(f"Washout initial state: {init}", 2),
             Para(["Sec. V ESC parameters (", ", ".join(f"{k} = {v:g}" for k, v in r.params.items()),
                   "), quadratic map, initial condition ", str(tuple(r.ic)), ", T = ",
                   Num(f"{key}.T", r.T, "g", "s"), "; reading ",
                   ", ".join(f"{k} = {v}" for k, v in r.reading.items()), "."]),
-            Table(["omega0 [rad/s]", "e paper", "e corrected", "solver error"], rows),
+            Table(["omega0 [rad/s]", "e paper", "e corrected",
+                   *(["e second order"] if has2 else []), "solver error"], rows),
             Para(["Paper's averaged system: fitted order over all points ",
                   Num(f"{key}.order_paper", r.order_paper, ".3g") if r.order_paper is not None
                   else "n/a", ", over the tail (the ",
@@ -152,6 +191,24 @@ def report_section(ctx):
                   "monotone tail and an interval wholly on one side of the order threshold; "
                   "else it is undetermined."]),
         ]
+        if has2:
+            blocks.append(Para([
+                "Second-order phase-locked model (the next order of the near-identity "
+                "transformation, derived from the closed loop; its error is measured through "
+                "the near-identity map: the model's trajectory, mapped back to the position "
+                "with its periodic terms of order ", Math(r"1/\omega_0"), " and the matched "
+                "locking layer, is averaged over one period like the full loop): fitted order ",
+                Num(f"{key}.order_locked2", l2.get("order"), ".3g")
+                if l2.get("order") is not None else "n/a", ", ",
+                Num("averaging.ci_level_percent", 100 * CI_LEVEL, "g", "%"), " interval ",
+                _ci(l2.get("order_ci")), "; verdict: ", l2.get("verdict", ""), "."
+                + ("" if ratio is None else " At the highest frequency the first-order "
+                   "model's error is ")]
+                + ([] if ratio is None else [
+                    Num(f"{key}.locked2_ratio_at_top.ratio", ratio["ratio"], ".3g"),
+                    " times the second-order model's (", Math(r"\omega_0"), " = ",
+                    Num(f"{key}.locked2_ratio_at_top.omega0", ratio["omega0"], "g", "rad/s"),
+                    ")."])))
         spi = r.small_perturbation
         if spi and not spi["small"]:
             blocks.append(Para([
@@ -195,10 +252,74 @@ def report_section(ctx):
                          r.reading["washout_init"], ", k2 = ",
                          Num(f"{base}.params.k2", r.params["k2"], "g"), ":"]),
                    Table(["k2 a", "order corrected", "tail order paper"], rows)]
+    if res.get("map") is not None:
+        blocks += _map_blocks(res["map"], ctx, R)
     sec.blocks = blocks
     # the level of the orders' confidence intervals, which the prose and the verdicts quote
     sec.results = {**R, "ci_level": CI_LEVEL, "ci_level_percent": 100 * CI_LEVEL}
     return sec
+
+
+def _map_blocks(vm, ctx, R) -> list:
+    """The validity map: its figure and, per model and k2 a, the fitted order along omega0."""
+    from sourceseek.report.document import Code, Figure, Heading, Math, Num, Para, Table, joined
+    from sourceseek.report.plots import averaging_map_figure
+
+    R["map"] = vm.to_dict()
+    save_figure(averaging_map_figure(vm), ctx.figures_dir, "averaging_map")
+    rows = []
+    for i, x in enumerate(vm.k2a):
+        row = [Num(f"averaging.map.k2a[{i}]", x, ".3g")]
+        for m in vm.models:
+            o = vm.orders[m][i]
+            if not vm.applies[m][i]:
+                row.append("not applicable")
+            elif o["order"] is None:
+                row.append("n/a")
+            else:
+                row.append([Num(f"averaging.map.orders.{m}[{i}].order", o["order"], ".3g"),
+                            f" ({o['word']})"])
+        rows.append(row)
+    return [
+        Heading("A map of validity", 2),
+        Para(["Each averaged model's error over ", Math(r"k_2 a"), " in {",
+              *joined([Num(f"averaging.map.k2a[{i}]", x, ".3g")
+                       for i, x in enumerate(vm.k2a)]), "} (", Math(r"k_2"), " = ",
+              Num("averaging.map.k2", vm.k2, "g"), ", the dither amplitude varied) and ",
+              Math(r"\omega_0"), " in {",
+              *joined([Num(f"averaging.map.omega0[{j}]", w, "g")
+                       for j, w in enumerate(vm.omega0)]),
+              "} rad/s, T = ", Num("averaging.map.T", vm.T, "g", "s"), ", washout ",
+              vm.reading["washout_init"], ", from ", str(tuple(vm.ic)), ". A row is crossed "
+              "out where the model's own test says its regime does not hold. The table gives "
+              "the order fitted along ", Math(r"\omega_0"), " in each row, with the tail "
+              "verdict (a verdict needs a monotone tail; otherwise it is undetermined). "
+              "The full 12 by 12 map: ", Code("sourceseek averaging --map --json"), "."]),
+        Table(["k2 a", *vm.models], rows),
+        Figure("figures/averaging_map", [
+            "Validity map: the base-10 logarithm of each model's averaging error over the "
+            "grid (script analysis/averaging_map.py)."]),
+    ]
+
+
+def map_main(argv: list[str] | None = None) -> int:
+    """Entry point of ``analysis/averaging_map.py``: the validity map, JSON and figure."""
+    from sourceseek.studies.averaging_map import DEFAULT_K2A, DEFAULT_MAP_OMEGA0, validity_map
+
+    args = script_arguments("The validity map of the averaged ESC models over (k2 a, omega0)."
+                            " Reduced run (--quick): the report's 6 x 6 grid.", argv,
+                            out="out/averaging_map")
+    vm = validity_map("quadratic", IC, k2a=MAP_K2A if args.quick else DEFAULT_K2A,
+                      omega0=MAP_OMEGA0 if args.quick else DEFAULT_MAP_OMEGA0, T=MAP_T,
+                      reading=dict(K2A_READING))
+    from sourceseek.report.plots import averaging_map_figure
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    save_figure(averaging_map_figure(vm), out, "averaging_map")
+    (out / "averaging_map.json").write_text(json.dumps(vm.to_dict(), indent=2, default=float))
+    print(json.dumps({m: [o["word"] for o in vm.orders[m]] for m in vm.models}))
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
