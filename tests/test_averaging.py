@@ -228,7 +228,7 @@ def test_section_numbers_resolve_with_the_second_order_model_and_the_map(tmp_pat
     import sourceseek.report.sections.averaging_error as sec
     from sourceseek.report.build import SectionContext
     from sourceseek.report.document import iter_numbers, render_latex
-    from sourceseek.studies.averaging_map import validity_map
+    from sourceseek.studies.averaging_map import PAPER_FIELD_CASES, field_orders, validity_map
 
     def tiny(*, quick=False):
         out = {init: averaging_error_sweep("quadratic", sec.IC, omega0=(80.0, 160.0, 300.0),
@@ -240,6 +240,8 @@ def test_section_numbers_resolve_with_the_second_order_model_and_the_map(tmp_pat
                                   T=1.0, models=("paper", "locked1", "locked2"),
                                   reading={"washout_init": "steady"})
         out["k2a_scan"] = []
+        out["fields"] = field_orders((PAPER_FIELD_CASES[0], PAPER_FIELD_CASES[-1]),
+                                     omega0=(100.0, 200.0, 300.0, 400.0), T=1.0)
         return out
 
     monkeypatch.setattr(sec, "run", tiny)
@@ -258,6 +260,10 @@ def test_section_numbers_resolve_with_the_second_order_model_and_the_map(tmp_pat
     st = s.results["steady"]
     assert st["order_locked2"] > 1.8 and st["locked2_ratio_at_top"]["ratio"] > 5
     assert s.results["map"]["applies"]["locked2"] == [False, True]
+    rows = s.results["fields"]["rows"]
+    assert [r["field"] for r in rows] == ["quadratic"] * 5 + ["fan"] * 5
+    assert {r["model"] for r in rows if r["field"] == "quadratic" and r["applies"]} == {
+        "paper", "locked1", "locked2", "dither_a"}
     tex = render_latex(s.blocks)
     assert "second-order" in tex.lower() and "averaging_map" in tex
 

@@ -45,6 +45,7 @@ _EXPORTS = {
     "averaging_error_sweep": "sourceseek.studies.averaging_error",
     "averaging_models": "sourceseek.studies.averaging_error",
     "validity_map": "sourceseek.studies.averaging_map",
+    "field_orders": "sourceseek.studies.averaging_map",
     "unlocked_error": "sourceseek.studies.averaging_regimes",
     "dither_a_error": "sourceseek.studies.averaging_regimes",
     "drive_study": "sourceseek.studies.drive_loop",

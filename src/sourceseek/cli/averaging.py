@@ -52,6 +52,12 @@ def add_arguments(p):
                         "(default all) on the --k2a x --omega0 grid (default 12 x 12, T = 4 s)")
     p.add_argument("--k2a", nargs="+", type=positive_number, metavar="K2A",
                    help="values of k2 a for --map (a = k2a / k2; default 12 from 0.3 to 10)")
+    p.add_argument("--unbatched", action="store_true",
+                   help="--map: run every integration alone on CVODES (default: each omega0 "
+                        "column's full loops as one compiled DOP853 batch)")
+    from sourceseek.numeric.sweep import add_scheduler_option
+
+    add_scheduler_option(p)
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--plot", metavar="FILE", help="save the log-log plot of e vs omega0")
     add_force_option(p)
@@ -69,6 +75,8 @@ def run(args) -> int:
         return _run_map(args, values, reading)
     if args.k2a:
         raise ParameterError("--k2a is an option of --map")
+    if args.unbatched:
+        raise ParameterError("--unbatched is an option of --map")
     names = resolve_models(args.model)
     res = averaging_models(args.field, tuple(args.ic), models=names, omega0=args.omega0,
                            T=30.0 if args.T is None else args.T, params=args.params,
@@ -136,7 +144,8 @@ def _run_map(args, values, reading) -> int:
     vm = validity_map(args.field, tuple(args.ic), k2a=args.k2a or DEFAULT_K2A,
                       omega0=args.omega0 or DEFAULT_MAP_OMEGA0, T=T,
                       models=args.model or ("all",), params=args.params, set_values=values,
-                      reading=reading)
+                      reading=reading, batched=not args.unbatched,
+                      scheduler=None if args.unbatched else args.scheduler)
     for n in vm.notes:
         warn(n)
     if args.plot:
@@ -149,6 +158,12 @@ def _run_map(args, values, reading) -> int:
         return 0
     print(f"validity map: field {vm.field}, ic {vm.ic}, T = {vm.T:g} s, k2 = {vm.k2:g}, "
           f"reading {vm.reading}")
+    bt = vm.batching
+    print(f"{vm.wall_time_s:.1f} s; " + (
+        f"batched: {bt['batches']} batches of {bt['members']} members in all"
+        + (f" on {bt['scheduler']}" if bt.get("scheduler") else " in-process")
+        + f", {bt['misses']} integrations alone ({bt['method_alone']})"
+        if bt.get("batched") else "unbatched: every integration alone on CVODES"))
     for m in vm.models:
         print(f"model {m}:")
         for i, x in enumerate(vm.k2a):

@@ -67,6 +67,7 @@ __all__ = [
     "SWEEP_MODELS",
     "ERROR_DEFINITION",
     "AveragingErrorResult",
+    "Runner",
     "averaging_error_sweep",
     "averaging_models",
     "fit_order",
@@ -237,6 +238,60 @@ def fit_order_line(omega0: Sequence[float],
     y = np.log([p[1] for p in pts])
     slope, intercept = np.polyfit(x, y, 1)
     return float(-slope), float(intercept)
+
+
+class Runner:
+    """Where the studies' integrations run: one by one, or from a batch run beforehand.
+
+    Every integration of this module and of :mod:`sourceseek.studies.averaging_regimes`
+    goes through a runner. The default runs each request alone on CasADi's CVODES (the
+    studies' historical solver). The validity map (:mod:`sourceseek.studies.averaging_map`)
+    integrates the full loops of a whole column of cells as one compiled batch and hands
+    them over through :meth:`add`; a request found there is not integrated again (a
+    *hit*), any other runs alone with :attr:`method` (a *miss*).
+
+    Parameters
+    ----------
+    method : str
+        Method of the requests run alone (``cvodes`` or ``dop853``, see
+        :func:`sourceseek.numeric.simulate.integrate`).
+    """
+
+    def __init__(self, method: str = "cvodes"):
+        self.method = method
+        self._runs: dict = {}
+        self.hits = 0
+        self.misses = 0
+
+    @staticmethod
+    def key(compiled, ic, params: Mapping[str, float], T: float, samples: int, rtol: float,
+            atol: float) -> tuple:
+        """The identity of one request (the compiled loop, start, parameters, grid, tolerances)."""
+        p = tuple(float(x) for x in compiled.parameter_vector(params))
+        return (id(compiled), tuple(float(x) for x in ic), p, float(T), int(samples),
+                float(rtol), float(atol))
+
+    def add(self, key: tuple, result) -> None:
+        """Store the trajectory (or the :class:`IntegrationError`) of request `key`."""
+        self._runs[key] = result
+
+    def __call__(self, compiled, ic, params: Mapping[str, float], T: float, *, samples: int,
+                 rtol: float, atol: float, max_steps: int = 200_000, method: str | None = None):
+        """Integrate one request, or return its stored result (a stored failure is raised)."""
+        key = self.key(compiled, ic, params, T, samples, rtol, atol)
+        if key in self._runs:
+            self.hits += 1
+            res = self._runs.pop(key)
+            if isinstance(res, IntegrationError):
+                raise res
+            return res
+        self.misses += 1
+        return integrate(compiled, ic, params, T, samples=samples, rtol=rtol, atol=atol,
+                         max_steps=max_steps, method=method or self.method)
+
+
+def _runner(runner: Runner | None) -> Runner:
+    return Runner() if runner is None else runner
 
 
 #: A tail verdict needs at least this many frequencies with a finite error in its tail: with
@@ -445,10 +500,21 @@ def _grid(T: float, omega0: float) -> tuple[float, int, int]:
     return dt, m, K
 
 
-def _full_average(compiled, ic, params, T, *, omega0, rtol, atol):
+def full_loop_request(T: float, omega0: float, rtol: float, atol: float) -> dict:
+    """The full-loop integration the sweep asks for at `omega0`: horizon, samples, tolerances."""
     dt, m, K = _grid(T, omega0)
-    tr = integrate(compiled, ic, params, (K + m) * dt, samples=K + m + 1, rtol=rtol, atol=atol,
-                   max_steps=1_000_000, method="cvodes")
+    return {"T": (K + m) * dt, "samples": K + m + 1, "rtol": rtol, "atol": atol,
+            "max_steps": 1_000_000}
+
+
+def full_loop(setup) -> Any:
+    """The compiled full closed loop of the sweep (with the position integrals I1, I2)."""
+    return codegen.compile_closed_loop(averaging.with_position_integrals(setup.loop))
+
+
+def _full_average(compiled, ic, params, T, *, omega0, rtol, atol, runner=None):
+    dt, m, K = _grid(T, omega0)
+    tr = _runner(runner)(compiled, ic, params, **full_loop_request(T, omega0, rtol, atol))
     i1 = tr.state_names.index("I1")
     I = tr.x[:, i1:i1 + 2]
     zbar = (I[m:m + K + 1] - I[:K + 1]) / (m * dt)
@@ -471,6 +537,7 @@ def averaging_error_sweep(
     atol: float = 1e-11,
     keep_curves: bool = False,
     models: Sequence[str] = DEFAULT_MODELS,
+    runner: Runner | None = None,
 ) -> AveragingErrorResult:
     """Measure the averaging error of the paper's and the corrected averaged models.
 
@@ -500,6 +567,10 @@ def averaging_error_sweep(
         locked model, ``locked1``, whose numbers are ``error_corrected``). ``locked2`` adds
         the second-order locked model, measured as :data:`LOCKED2_DEFINITION` says. The
         paper's and the first-order model's keys are filled in any case.
+    runner : Runner, optional
+        Where the integrations run (default: each alone on CVODES); the validity map
+        passes one holding its batched full loops. With a runner the result is not
+        memoized.
 
     Returns
     -------
@@ -510,7 +581,7 @@ def averaging_error_sweep(
     """
     models = _check_models(models)
     key = None
-    if isinstance(field, str):
+    if isinstance(field, str) and runner is None:
         rd_items = tuple(sorted((reading.to_dict() if isinstance(reading, Reading)
                                  else dict(reading or {})).items()))
         key = (field, tuple(float(x) for x in ic), tuple(float(w) for w in omega0), float(T),
@@ -519,7 +590,8 @@ def averaging_error_sweep(
         if key in _MEMO:
             return copy.deepcopy(_MEMO[key])
     res = _sweep(field, ic, omega0=omega0, T=T, params=params, set_values=set_values,
-                 reading=reading, rtol=rtol, atol=atol, keep_curves=keep_curves, models=models)
+                 reading=reading, rtol=rtol, atol=atol, keep_curves=keep_curves, models=models,
+                 runner=runner)
     if key is not None:
         _MEMO[key] = copy.deepcopy(res)
     return res
@@ -539,8 +611,9 @@ def _check_models(models: Sequence[str]) -> tuple[str, ...]:
 
 
 def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, keep_curves,
-           models=DEFAULT_MODELS):
+           models=DEFAULT_MODELS, runner=None):
     start = time.perf_counter()
+    run = _runner(runner)
     T = check_positive("T (horizon)", T)
     omegas = [check_positive("omega0", w) for w in omega0]
     if not omegas:
@@ -553,9 +626,17 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
                values=2 * samples * 8)
     setup = resolve_setup("esc", field, params=params, set_values=set_values, reading=reading)
     fld, rd = setup.field, setup.reading
-    full = codegen.compile_closed_loop(averaging.with_position_integrals(setup.loop))
+    full = full_loop(setup)
     base = dict(setup.params.values)
     notes: list[str] = list(setup.warnings)
+    d_min = getattr(fld, "d_min", None)
+    if d_min is not None:
+        d0 = math.hypot(ic[0] - fld.center[0], ic[1] - fld.center[1])
+        if d0 < d_min:
+            notes.append(f"the start is {d0:.3g} m from the field's center, inside the "
+                         f"d_min = {d_min:g} m disk where the field is not defined (its "
+                         f"active region: {fld.active_region})")
+    inside: list[float] = []
     coeffs = quadratic_coefficients(fld)
     paper = codegen.compile_closed_loop(_paper_loop(fld, coeffs)) if coeffs else None
     if paper is None:
@@ -583,7 +664,7 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
             l2_reason = "the first-order locked model does not apply (see the notes)"
         else:
             try:
-                l2 = _Locked2(fld, rd)
+                l2 = _locked2_for(fld, rd)
             except ValueError as exc:
                 l2_reason = str(exc)
         if l2 is None:
@@ -594,9 +675,10 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
     for w in omegas:
         vals = dict(base, omega0=w)
         try:
-            t, zbar, tr = _full_average(full, ic, vals, T, omega0=w, rtol=rtol, atol=atol)
+            t, zbar, tr = _full_average(full, ic, vals, T, omega0=w, rtol=rtol, atol=atol,
+                                        runner=run)
             _, zbar_t, _ = _full_average(full, ic, vals, T, omega0=w, rtol=rtol / 100,
-                                          atol=atol / 100)
+                                          atol=atol / 100, runner=run)
         except IntegrationError as exc:
             ep.append(None)
             ec.append(None)
@@ -605,24 +687,29 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
             fails.append(f"full closed loop failed: {exc}")
             continue
         fails.append(None)
+        if d_min is not None:
+            dist = np.hypot(tr.x[:, 0] - fld.center[0], tr.x[:, 1] - fld.center[1])
+            if float(np.min(dist)) < d_min:
+                inside.append(w)
         se.append(float(np.max(np.linalg.norm(zbar - zbar_t, axis=1))))
         curve = {"t": t, "zbar": zbar}
         if paper is not None:
-            zp = integrate(paper, ic, vals, float(t[-1]) if len(t) > 1 else T,
-                           samples=len(t), rtol=1e-11, atol=1e-13, method="cvodes").x[:, :2]
+            zp = run(paper, ic, vals, float(t[-1]) if len(t) > 1 else T,
+                     samples=len(t), rtol=1e-11, atol=1e-13).x[:, :2]
             zp = zp + np.array([coeffs["z1_star"], coeffs["z2_star"]])
             ep.append(float(np.max(np.linalg.norm(zbar - zp, axis=1))))
             curve["paper"] = zp
         else:
             ep.append(None)
         if pl is not None:
-            zc = _corrected_prediction(corrected, layer, ic, vals, t, omega0=w, kappa=kappa)
+            zc = _corrected_prediction(corrected, layer, ic, vals, t, omega0=w, kappa=kappa,
+                                       run=run)
             ec.append(float(np.max(np.linalg.norm(zbar - zc, axis=1))))
             curve["corrected"] = zc
         else:
             ec.append(None)
         if l2 is not None:
-            z2 = l2.prediction(ic, vals, t, omega0=w, kappa=kappa)
+            z2 = l2.prediction(ic, vals, t, omega0=w, kappa=kappa, run=run)
             el2.append(float(np.max(np.linalg.norm(zbar - z2, axis=1))))
             curve["locked2"] = z2
         else:
@@ -637,6 +724,11 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
         if s is not None and worst is not None and s > 1e-2 * worst:
             notes.append(f"omega0 = {w:g}: solver error {s:.2g} m is not small against the "
                          f"averaging error {worst:.2g} m")
+    if inside:
+        notes.append(f"the full loop enters the d_min = {d_min:g} m disk about the field's "
+                     f"center, where the field is not defined, at {len(inside)} of "
+                     f"{len(omegas)} omega0 (from {min(inside):g} to {max(inside):g} rad/s): "
+                     "its errors there compare models with a loop outside the field's domain")
     try:
         sp_info = small_perturbation(fld, ic, base, rd, omegas)
     except (TypeError, ValueError, ZeroDivisionError) as exc:
@@ -731,6 +823,23 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
     )
 
 
+def field_key(fld: Field) -> tuple:
+    """A hashable identity of a field: name, expression and parameter values."""
+    return (fld.name, sp.srepr(fld.expr),
+            tuple(sorted((str(k), float(v)) for k, v in dict(fld.parameters).items())))
+
+
+_L2_CACHE: dict = {}
+
+
+def _locked2_for(fld: Field, rd: Reading) -> _Locked2:
+    """The compiled second-order model of (`fld`, `rd`), built once per process."""
+    key = (field_key(fld), tuple(sorted(rd.to_dict().items())))
+    if key not in _L2_CACHE:
+        _L2_CACHE[key] = _Locked2(fld, rd)
+    return _L2_CACHE[key]
+
+
 class _Locked2:
     """The compiled second-order locked model: outer loop, layer loop, matching functions."""
 
@@ -746,7 +855,7 @@ class _Locked2:
         self.x1 = codegen.numpy_function(list(mf["x1"]), mf["args"])
         self.mean_lift = codegen.numpy_function(list(mf["mean_lift"]), mf["args"])
 
-    def prediction(self, ic, vals, t, *, omega0, kappa) -> np.ndarray:
+    def prediction(self, ic, vals, t, *, omega0, kappa, run=None) -> np.ndarray:
         """The model's one-period moving average of the position on the sample times `t`.
 
         The composite approximation to first order in 1/omega0 beyond the first-order
@@ -758,8 +867,9 @@ class _Locked2:
         m = max(1, round(2 * math.pi / omega0 / dt))
         dtau = 2 * math.pi / m
         n_layer = m * (int(math.ceil((60.0 / kappa) / (2 * math.pi))) + 2)
-        lt = integrate(self.layer, ic, vals, n_layer * dtau, samples=n_layer + 1, rtol=1e-12,
-                       atol=1e-13, method="cvodes")
+        run = _runner(run)
+        lt = run(self.layer, ic, vals, n_layer * dtau, samples=n_layer + 1, rtol=1e-12,
+                 atol=1e-13)
         p = self.layer.parameter_vector(vals)
         tau_end = float(lt.t[-1])
         x_inf = lt.x[-1, 1:4]
@@ -769,10 +879,10 @@ class _Locked2:
         K = Y1_end - tau_end * F1 - x1_end
         x0 = x_inf + K / omega0
         K_t = len(t) - 1
-        out = integrate(self.outer, ic, dict(vals, zbar1_0=float(x0[0]), zbar2_0=float(x0[1]),
-                                             etabar_0=float(x0[2])),
-                        (K_t + m) * dt, samples=K_t + m + 1, rtol=1e-11, atol=1e-13,
-                        method="cvodes", max_steps=1_000_000)
+        out = run(self.outer, ic, dict(vals, zbar1_0=float(x0[0]), zbar2_0=float(x0[1]),
+                                       etabar_0=float(x0[2])),
+                  (K_t + m) * dt, samples=K_t + m + 1, rtol=1e-11, atol=1e-13,
+                  max_steps=1_000_000)
         i1 = out.state_names.index("I1")
         I = out.x[:, i1:i1 + 2]
         zbar = (I[m:m + K_t + 1] - I[:K_t + 1]) / (m * dt)
@@ -826,6 +936,7 @@ def averaging_models(
     set_values: Mapping[str, float] | None = None,
     reading: Reading | Mapping[str, str] | None = None,
     keep_curves: bool = False,
+    runner: Runner | None = None,
 ) -> AveragingErrorResult:
     """The averaging error of each averaged model asked for, against the full loop.
 
@@ -840,6 +951,8 @@ def averaging_models(
     ----------
     models : sequence of str or str, optional
         Names of :data:`ALL_MODELS`, or ``all`` (default: :data:`DEFAULT_MODELS`).
+    runner : Runner, optional
+        Where every integration runs (see :class:`Runner`; default: each alone on CVODES).
     Others
         As :func:`averaging_error_sweep` (omega0 default: :data:`DEFAULT_OMEGA0`).
 
@@ -856,13 +969,15 @@ def averaging_models(
     res = averaging_error_sweep(field, ic, omega0=omega0 or DEFAULT_OMEGA0, T=T, params=params,
                                 set_values=set_values, reading=reading, keep_curves=keep_curves,
                                 models=tuple(n for n in names if n in SWEEP_MODELS)
-                                or DEFAULT_MODELS)
+                                or DEFAULT_MODELS, runner=runner)
     for name in names:
         if name in SWEEP_MODELS:
             continue
         fn = _regime_function(name)
         kw: dict[str, Any] = {"T": T, "params": params, "set_values": set_values,
                               "reading": reading}
+        if runner is not None:
+            kw["runner"] = runner
         if omega0 is not None:
             kw["omega0"] = omega0
         mr = fn(field, ic, **kw)
@@ -889,7 +1004,8 @@ def _regime_function(name: str):
                              f"sourceseek.studies.averaging_regimes.{fname} is missing") from None
 
 
-def _corrected_prediction(corrected, layer, ic, vals, t, *, omega0, kappa) -> np.ndarray:
+def _corrected_prediction(corrected, layer, ic, vals, t, *, omega0, kappa,
+                          run=None) -> np.ndarray:
     """Composite prediction: the outer averaged solution plus the locking layer's correction.
 
     The layer runs in tau = omega0 t on a grid aligned with the sample times
@@ -901,8 +1017,8 @@ def _corrected_prediction(corrected, layer, ic, vals, t, *, omega0, kappa) -> np
     dtau = 2 * math.pi / m
     # the layer runs for 60 locking times (kappa: the model's locking rate, per unit of tau)
     n_layer = m * (int(math.ceil((60.0 / kappa) / (2 * math.pi))) + 2)
-    lt = integrate(layer, ic, vals, n_layer * dtau, samples=n_layer + 1, rtol=1e-12, atol=1e-13,
-                   method="cvodes")
+    run = _runner(run)
+    lt = run(layer, ic, vals, n_layer * dtau, samples=n_layer + 1, rtol=1e-12, atol=1e-13)
     c_inf = lt.x[-1, 1:3]
     Q = lt.x[:, 3:5]
     n_corr = n_layer - m + 1
@@ -911,6 +1027,6 @@ def _corrected_prediction(corrected, layer, ic, vals, t, *, omega0, kappa) -> np
     k = min(len(t), n_corr)
     corr[:k] = lbar[:k] - c_inf
     # outer solution from the layer's end state
-    outer = integrate(corrected, ic, dict(vals, zbar1_0=float(c_inf[0]), zbar2_0=float(c_inf[1])),
-                      float(t[-1]), samples=len(t), rtol=1e-11, atol=1e-13, method="cvodes")
+    outer = run(corrected, ic, dict(vals, zbar1_0=float(c_inf[0]), zbar2_0=float(c_inf[1])),
+                float(t[-1]), samples=len(t), rtol=1e-11, atol=1e-13)
     return outer.x[:, :2] + corr

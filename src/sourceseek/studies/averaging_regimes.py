@@ -48,9 +48,9 @@ from sourceseek.core.errors import IntegrationError, ParameterError
 from sourceseek.core.limits import check_work
 from sourceseek.core.params import check_positive
 from sourceseek.core.readings import Reading
-from sourceseek.numeric.simulate import integrate
 from sourceseek.studies.averaging_error import (
     DEFAULT_OMEGA0,
+    Runner,
     fit_order_ci,
     small_perturbation,
     tail_evidence,
@@ -268,10 +268,39 @@ def orbit_average_check(um: AR.UnlockedModel, values: Mapping[str, float],
             "eta": float(eta)}
 
 
+def unlocked_full_loop(setup, um: AR.UnlockedModel):
+    """The compiled full loop of :func:`unlocked_error`, with the center's integrals.
+
+    The extra states are Ic1, Ic2 (the center zbar = z - zeta) and I1, I2 (the position).
+    """
+    cz = um.center_of()
+    return codegen.compile_closed_loop(_with_integrals(
+        setup.loop, [cz[0], cz[1], S.z1, S.z2], ["Ic1", "Ic2", "I1", "I2"]))
+
+
+def dither_a_full_loop(setup):
+    """The compiled full loop of :func:`dither_a_error` (with the position integrals I1, I2)."""
+    return codegen.compile_closed_loop(_with_integrals(setup.loop, [S.z1, S.z2], ["I1", "I2"]))
+
+
+def full_loop_request(T: float, omega0: float, rtol: float, atol: float,
+                      max_steps: int = 1_000_000) -> dict:
+    """The full-loop integration of these studies at `omega0` over `T`: horizon, samples."""
+    dt, m, K = _grid(T, omega0)
+    n = K + m
+    return {"T": n * dt, "samples": n + 1, "rtol": rtol, "atol": atol, "max_steps": max_steps}
+
+
+def dither_a_horizons(T: float, omegas: Sequence[float]) -> list[float]:
+    """The horizons of :func:`dither_a_error`: T omega0 / min(omega0) (a fixed slow time)."""
+    wmin = min(omegas)
+    return [T * w / wmin for w in omegas]
+
+
 def unlocked_error(field="quadratic", ic=(-7.0, 6.0, 90.0), *, omega0=DEFAULT_OMEGA0,
                    T=30.0, params=None, set_values=None, reading=None,
                    rtol: float = 1e-9, atol: float = 1e-11,
-                   keep_curves: bool = False) -> ModelError:
+                   keep_curves: bool = False, runner: Runner | None = None) -> ModelError:
     """The unlocked model's averaging error over omega0 (measured through the near-identity map).
 
     Parameters
@@ -294,12 +323,16 @@ def unlocked_error(field="quadratic", ic=(-7.0, 6.0, 90.0), *, omega0=DEFAULT_OM
         Full-loop tolerances (the check runs at 1/100).
     keep_curves : bool
         Keep the curves in ``evidence["curves"]`` (arrays; not JSON).
+    runner : Runner, optional
+        Where the integrations run (:class:`~sourceseek.studies.averaging_error.Runner`;
+        default: each alone on CVODES).
 
     Returns
     -------
     ModelError
     """
     start = time.perf_counter()
+    run = Runner() if runner is None else runner
     T = check_positive("T (horizon)", T)
     omegas = [check_positive("omega0", w) for w in omega0]
     if not omegas:
@@ -376,11 +409,8 @@ def unlocked_error(field="quadratic", ic=(-7.0, 6.0, 90.0), *, omega0=DEFAULT_OM
         evidence["orbit_average"] = orbit_average_check(um, base, z0b, eta0, periods=60)
     except (ValueError, TypeError) as exc:
         evidence["orbit_average"] = {"error": str(exc)}
-    cz = um.center_of()
-    full = codegen.compile_closed_loop(_with_integrals(
-        setup.loop, [cz[0], cz[1], S.z1, S.z2], ["Ic1", "Ic2", "I1", "I2"]))
-    ml = um.loop()
-    mod = codegen.compile_closed_loop(_with_integrals(ml, [AR.zb1, AR.zb2], ["Im1", "Im2"]))
+    full = unlocked_full_loop(setup, um)
+    mod = _unlocked_model_loop(um)
     errs, pointwise, today, solver, fails = [], [], [], [], []
     curves = {}
     for w in omegas:
@@ -388,8 +418,7 @@ def unlocked_error(field="quadratic", ic=(-7.0, 6.0, 90.0), *, omega0=DEFAULT_OM
         dt, m, K = _grid(T, w)
         n = K + m
         try:
-            runs = [integrate(full, ic, vals, n * dt, samples=n + 1, rtol=r, atol=at_,
-                              max_steps=1_000_000, method="cvodes")
+            runs = [run(full, ic, vals, **full_loop_request(T, w, r, at_))
                     for r, at_ in ((rtol, atol), (rtol / 100, atol / 100))]
         except IntegrationError as exc:
             errs.append(None)
@@ -398,8 +427,7 @@ def unlocked_error(field="quadratic", ic=(-7.0, 6.0, 90.0), *, omega0=DEFAULT_OM
             solver.append(None)
             fails.append(f"full closed loop failed: {exc}")
             continue
-        mt = integrate(mod, ic, vals, n * dt, samples=n + 1, rtol=1e-11, atol=1e-13,
-                       method="cvodes")
+        mt = run(mod, ic, vals, n * dt, samples=n + 1, rtol=1e-11, atol=1e-13)
         names = runs[0].state_names
         ic1, i1 = names.index("Ic1"), names.index("I1")
         out = []
@@ -437,10 +465,32 @@ def unlocked_error(field="quadratic", ic=(-7.0, 6.0, 90.0), *, omega0=DEFAULT_OM
                    "; ".join(reasons))
 
 
+_UL_LOOPS: dict = {}
+
+
+def _unlocked_model_loop(um: AR.UnlockedModel):
+    """The compiled unlocked model with the integrals of its center (built once per model)."""
+    if id(um) not in _UL_LOOPS:  # the entry holds `um`, so its id is not reused
+        _UL_LOOPS[id(um)] = (um, codegen.compile_closed_loop(
+            _with_integrals(um.loop(), [AR.zb1, AR.zb2], ["Im1", "Im2"])))
+    return _UL_LOOPS[id(um)][1]
+
+
+_ZETA: dict = {}
+
+
 def _zeta_numeric(um: AR.UnlockedModel, psub, t: np.ndarray, theta: np.ndarray):
-    f = codegen.numpy_function([z.subs(psub) for z in um.zeta], [S.t, S.theta])
-    # zeta depends on omega0 through tau = omega0 t
-    return [np.broadcast_to(x, t.shape) for x in f(t, theta)]
+    # zeta as a function of (t, theta, parameter values), lambdified once per model
+    if id(um) not in _ZETA:
+        names = sorted({s for z in um.zeta for s in z.free_symbols} - {S.t, S.theta}, key=str)
+        _ZETA[id(um)] = (um, names, codegen.numpy_function(list(um.zeta), [S.t, S.theta, *names]))
+    _, names, f0 = _ZETA[id(um)]
+    vals = [float(psub[s]) if s in psub else s for s in names]
+    if any(isinstance(v, sp.Basic) for v in vals):
+        f = codegen.numpy_function([z.subs(psub) for z in um.zeta], [S.t, S.theta])
+        return [np.broadcast_to(x, t.shape) for x in f(t, theta)]
+    return [np.broadcast_to(x, t.shape) for x in f0(t, theta, *vals)]
+
 
 
 # --------------------------------------------------------------------------------------
@@ -451,7 +501,7 @@ def _zeta_numeric(um: AR.UnlockedModel, psub, t: np.ndarray, theta: np.ndarray):
 def dither_a_error(field="quadratic", ic=(-7.0, 6.0, 90.0), *, omega0=DEFAULT_OMEGA0,
                    T=30.0, params=None, set_values=None, reading=None,
                    rtol: float = 1e-9, atol: float = 1e-11,
-                   keep_curves: bool = False) -> ModelError:
+                   keep_curves: bool = False, runner: Runner | None = None) -> ModelError:
     """The dither-a (Lie-bracket) model's averaging error, on horizons proportional to omega0.
 
     The horizon at omega0 is ``T * omega0 / min(omega0)``: the same slow time
@@ -465,19 +515,20 @@ def dither_a_error(field="quadratic", ic=(-7.0, 6.0, 90.0), *, omega0=DEFAULT_OM
     reading : Reading or mapping, optional
         ESC reading (default: the paper's, with ``dither_amplitude = a``); a reading
         with ``dither_amplitude = a_omega0`` is outside this model's domain.
-    rtol, atol, keep_curves : as for :func:`unlocked_error`
+    rtol, atol, keep_curves, runner : as for :func:`unlocked_error`
 
     Returns
     -------
     ModelError
     """
     start = time.perf_counter()
+    run = Runner() if runner is None else runner
     T = check_positive("T (horizon)", T)
     omegas = [check_positive("omega0", w) for w in omega0]
     if not omegas:
         raise ParameterError("at least one omega0 is needed")
     wmin = min(omegas)
-    horizons = [T * w / wmin for w in omegas]
+    horizons = dither_a_horizons(T, omegas)
     rd0 = _reading(reading, Reading(dither_amplitude="a"))
     check_work(f"{len(omegas)} omega0 up to {max(omegas):g} rad/s over horizons up to "
                f"{max(horizons):g} s",
@@ -523,21 +574,18 @@ def dither_a_error(field="quadratic", ic=(-7.0, 6.0, 90.0), *, omega0=DEFAULT_OM
             reasons.append(f"omega0 not large against the loop's fast rate k2 (a + C Delta) = "
                            f"{fast:.3g} rad/s at {len(bad)} of {len(omegas)} frequencies "
                            f"(up to {max(bad):g} rad/s)")
-    loop_i = _with_integrals(setup.loop, [S.z1, S.z2], ["I1", "I2"])
-    full = codegen.compile_closed_loop(loop_i)
-    mod = codegen.compile_closed_loop(dm.loop(setup.loop))
+    full = dither_a_full_loop(setup)
+    mod = _dither_a_model_loop(dm, setup.loop)
     errs, solver, fails = [], [], []
     curves = {}
     for w, Ti in zip(omegas, horizons, strict=True):
         vals = dict(base, omega0=w)
         dt, m, K = _grid(Ti, w)
-        n = K + m
         try:
-            runs = [integrate(full, ic, vals, n * dt, samples=n + 1, rtol=r, atol=at_,
-                              max_steps=2_000_000, method="cvodes")
+            runs = [run(full, ic, vals, **full_loop_request(Ti, w, r, at_, 2_000_000))
                     for r, at_ in ((rtol, atol), (rtol / 100, atol / 100))]
-            mt = integrate(mod, ic, vals, K * dt if K > 0 else dt, samples=K + 1 if K > 0 else 2,
-                           rtol=1e-11, atol=1e-13, method="cvodes")
+            mt = run(mod, ic, vals, K * dt if K > 0 else dt, samples=K + 1 if K > 0 else 2,
+                     rtol=1e-11, atol=1e-13)
         except IntegrationError as exc:
             errs.append(None)
             solver.append(None)
@@ -562,6 +610,20 @@ def dither_a_error(field="quadratic", ic=(-7.0, 6.0, 90.0), *, omega0=DEFAULT_OM
     return _finish("dither_a", omegas, errs, horizons, evidence, True, "; ".join(reasons))
 
 
+_DA_LOOPS: dict = {}
+
+
+def _dither_a_model_loop(dm: AR.DitherAModel, loop: ClosedLoop):
+    """The compiled dither-a model (built once per model and loop)."""
+    key = (id(dm), loop.name, loop.law, str(loop.reading))
+    if key not in _DA_LOOPS:  # the entry holds `dm`, so its id is not reused
+        _DA_LOOPS[key] = (dm, codegen.compile_closed_loop(dm.loop(loop)))
+    return _DA_LOOPS[key][1]
+
+
+_TREND: dict = {}
+
+
 def trend_from_model(dm: AR.DitherAModel, values: Mapping[str, float]) -> dict:
     """What the dither-a model says about "larger omega0 is slower, with smaller oscillations".
 
@@ -578,10 +640,12 @@ def trend_from_model(dm: AR.DitherAModel, values: Mapping[str, float]) -> dict:
         reading), ``follows`` (both).
     """
     w = S.omega0
-    drift_ok = all(sp.diff(sp.expand(w * dm.rhs[i]), w) == 0 for i in range(3))
-    osc_ok = all(not x.has(w) for x in dm.u1)
+    if id(dm) not in _TREND:  # the parameter-free part, once per model
+        drift = all(sp.diff(sp.expand(w * dm.rhs[i]), w) == 0 for i in range(3))
+        osc = all(not x.has(w) for x in dm.u1)
+        _TREND[id(dm)] = (dm, drift, osc, sp.expand(w * dm.rhs[2]).subs(S.eta, dm.field.expr))
+    _, drift_ok, osc_ok, rate = _TREND[id(dm)]
     # the heading's averaged rate with the washout settled (Delta = J - eta = 0)
-    rate = sp.expand(w * dm.rhs[2]).subs(S.eta, dm.field.expr)
     psub = {S.parameter_symbol(k): float(v) for k, v in values.items() if k in S.PARAMETER_NAMES}
     rate_v = sp.simplify(rate.subs(psub).subs(dict(dm.field.parameters)))
     return {"drift_scales_as_inverse_omega0": bool(drift_ok),

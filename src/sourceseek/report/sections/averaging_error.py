@@ -5,8 +5,10 @@ condition of Sec. V, the averaging error e(omega0) of the paper's averaged
 system and of the corrected, phase-locked averaged model is measured over a
 log-spaced omega0 sweep, under both readings of the washout's initial state,
 and the order p of e ~ omega0^(-p) is fitted. In the full run, the second-order
-phase-locked model (measured through the near-identity map) is added, and a scan
-over k2 a shows the corrected model's domain of validity (k2 a > 1).
+phase-locked model (measured through the near-identity map) is added, a scan
+over k2 a shows the corrected model's domain of validity (k2 a > 1), the validity map
+runs on its 12 x 12 grid (batched), and every averaged model is measured on each of the
+paper's fields (:func:`sourceseek.studies.averaging_map.field_orders`).
 
 Run standalone: ``python analysis/averaging_error.py [--quick] [--out DIR]``.
 
@@ -41,7 +43,8 @@ K2A_SCAN_A = (0.075, 0.2, 0.5, 0.04)
 K2A_OMEGA0 = (40.0, 80.0, 160.0, 320.0)
 K2A_T = 10.0
 K2A_READING = {"washout_init": "steady"}
-#: The validity map of the full report: 6 x 6 cells (the CLI's --map default is 12 x 12).
+#: The reduced validity map (``analysis/averaging_map.py --quick``): 6 x 6 cells. The full
+#: report runs the CLI's default 12 x 12 grid (batched, it takes well under a minute).
 MAP_K2A = (0.4, 0.6, 0.8, 2.0, 4.0, 8.0)
 MAP_OMEGA0 = (40.0, 65.0, 105.0, 170.0, 275.0, 445.0)
 MAP_T = 4.0
@@ -59,7 +62,7 @@ def run(*, quick: bool = False) -> dict:
     -------
     dict
         ``{"rest": AveragingErrorResult, "steady": ..., "k2a_scan": [...], "map":
-        ValidityMap or None}``.
+        ValidityMap or None, "fields": FieldOrders or None}``.
     """
     omegas = QUICK_OMEGA0 if quick else DEFAULT_OMEGA0
     T = 8.0 if quick else 30.0
@@ -71,11 +74,18 @@ def run(*, quick: bool = False) -> dict:
                                           reading={"washout_init": init}, keep_curves=True,
                                           models=models)
     out["map"] = None
+    out["fields"] = None
     if not quick:
-        from sourceseek.studies.averaging_map import validity_map
+        from sourceseek.studies.averaging_map import (
+            DEFAULT_K2A,
+            DEFAULT_MAP_OMEGA0,
+            field_orders,
+            validity_map,
+        )
 
-        out["map"] = validity_map("quadratic", IC, k2a=MAP_K2A, omega0=MAP_OMEGA0, T=MAP_T,
-                                  reading=dict(K2A_READING))
+        out["map"] = validity_map("quadratic", IC, k2a=DEFAULT_K2A, omega0=DEFAULT_MAP_OMEGA0,
+                                  T=MAP_T, reading=dict(K2A_READING))
+        out["fields"] = field_orders(washout_init=K2A_READING["washout_init"])
     scan = []
     if not quick:
         for a in K2A_SCAN_A:
@@ -254,6 +264,8 @@ def report_section(ctx):
                    Table(["k2 a", "order corrected", "tail order paper"], rows)]
     if res.get("map") is not None:
         blocks += _map_blocks(res["map"], ctx, R)
+    if res.get("fields") is not None:
+        blocks += _field_blocks(res["fields"], R)
     sec.blocks = blocks
     # the level of the orders' confidence intervals, which the prose and the verdicts quote
     sec.results = {**R, "ci_level": CI_LEVEL, "ci_level_percent": 100 * CI_LEVEL}
@@ -265,7 +277,7 @@ def _map_blocks(vm, ctx, R) -> list:
     from sourceseek.report.document import Code, Figure, Heading, Math, Num, Para, Table, joined
     from sourceseek.report.plots import averaging_map_figure
 
-    R["map"] = vm.to_dict()
+    R["map"] = {**vm.to_dict(), "n_cells": len(vm.k2a) * len(vm.omega0)}
     save_figure(averaging_map_figure(vm), ctx.figures_dir, "averaging_map")
     rows = []
     for i, x in enumerate(vm.k2a):
@@ -294,12 +306,103 @@ def _map_blocks(vm, ctx, R) -> list:
               "out where the model's own test says its regime does not hold. The table gives "
               "the order fitted along ", Math(r"\omega_0"), " in each row, with the tail "
               "verdict (a verdict needs a monotone tail; otherwise it is undetermined). "
-              "The full 12 by 12 map: ", Code("sourceseek averaging --map --json"), "."]),
+              "The same map: ", Code("sourceseek averaging --map --json"), " (",
+              Code("--reading washout_init=steady"), ")."]),
+        Para(["Cost: ", Num("averaging.map.wall_time_s", vm.wall_time_s, ".3g", "s"),
+              " for the ", Num("averaging.map.n_cells", len(vm.k2a) * len(vm.omega0), "d"),
+              " cells" + (": each model derived and compiled once, the full loops of each "
+                          "column of cells (one member per row) integrated as one batch of "
+                          "the compiled DOP853 (" if vm.batching.get("batched") else
+                          ", every integration alone on CVODES.")]
+             + ([Num("averaging.map.batching.batches", vm.batching["batches"], "d"),
+                 " batches, ", Num("averaging.map.batching.members", vm.batching["members"], "d"),
+                 " members), the models' own integrations one at a time (",
+                 Num("averaging.map.batching.misses", vm.batching["misses"], "d"), ")."]
+                if vm.batching.get("batched") else [])),
         Table(["k2 a", *vm.models], rows),
         Figure("figures/averaging_map", [
             "Validity map: the base-10 logarithm of each model's averaging error over the "
             "grid (script analysis/averaging_map.py)."]),
     ]
+
+
+def _field_blocks(fo, R) -> list:
+    """Every averaged model on each of the paper's fields: error at the top, tail order."""
+    from sourceseek.report.document import Code, Heading, Math, Num, Para, Table, joined
+
+    R["fields"] = fo.to_dict()
+    base = "averaging.fields"
+    rows = []
+    for i, r in enumerate(fo.rows):
+        k = f"{base}.rows[{i}]"
+        if not r["applies"] and r["error_top"] is None:
+            rows.append([Code(r["field"]), Code(r["model"]), "no", "", "", "", ""])
+            continue
+        top = ("failed" if r["error_top"] is None else
+               [Num(f"{k}.error_top", r["error_top"], ".3g", "m"), " at ",
+                Num(f"{k}.omega0_top", r["omega0_top"], "g")])
+        order = "n/a" if r["order"] is None else Num(f"{k}.order", r["order"], ".3g")
+        ci = ("n/a" if r["ci"] is None else
+              ["[", Num(f"{k}.ci[0]", r["ci"][0], ".3g"), ", ",
+               Num(f"{k}.ci[1]", r["ci"][1], ".3g"), "]"])
+        rows.append([Code(r["field"]), Code(r["model"]), "yes" if r["applies"] else "no",
+                     top, order, ci, r["word"]])
+    blocks = [
+        Heading("Every field", 2),
+        Para(["Each averaged model on each of the paper's fields, over ", Math(r"\omega_0"),
+              " in {", *joined([Num(f"{base}.omega0[{j}]", w, "g")
+                                for j, w in enumerate(fo.omega0)]),
+              "} rad/s, T = ", Num(f"{base}.T", fo.T, "g", "s"), " (the dither-a model on "
+              "horizons proportional to ", Math(r"\omega_0"), ", from T at the lowest), "
+              "washout ", fo.washout_init, "; the paper's, the locked and the unlocked "
+              "models under the dither amplitude ", Math(r"a\omega_0"), ", the dither-a "
+              "model under the amplitude ", Math("a"), ". Each model's own error definition "
+              "(as above); the order is fitted over the tail, its interval at the ",
+              Num("averaging.ci_level_percent", 100 * CI_LEVEL, "g", "%"), " level, and the "
+              "verdict follows the same rule as the tables above. Integrations: the "
+              "compiled DOP853, one at a time. Command (CVODES): ",
+              Code("sourceseek averaging --field NAME --params SET --ic Z1 Z2 THETA "
+                   "--model all --reading washout_init=steady --json"),
+              ", with ", Code("--reading dither_amplitude=a"), " for the dither-a model."]),
+        Table(["field", "model", "applies", "e at the highest omega0 [m] (rad/s)",
+               "tail order", "interval", "verdict"], rows),
+    ]
+    seen = []
+    for i, r in enumerate(fo.rows):
+        if r["field"] in seen:
+            continue
+        seen.append(r["field"])
+        k = f"{base}.rows[{i}]"
+        why = [[Code(x["model"]), ": ", x["reason"] or "no reason given", "; "]
+               for x in fo.rows if x["field"] == r["field"] and not x["applies"]]
+        fails = sorted({f for x in fo.rows if x["field"] == r["field"] for f in x["failures"]})
+        blocks.append(Para(
+            [Code(r["field"]), ": parameter set ", Code(r["params"] or "default"), " (",
+             r["params_rule"], "); start (",
+             *joined([Num(f"{k}.ic[{j}]", v, "g") for j, v in enumerate(r["ic"])]),
+             ") (", r["ic_rule"], ")."]
+            + ([" Not applicable: "] + [p for w in why for p in w] if why else [])
+            + ([" Full-loop failures: ", "; ".join(fails), "."] if fails else [])
+            + ([" Domain: ", "; ".join(sorted({n for x in fo.rows if x["field"] == r["field"]
+                                               for n in x.get("domain", [])})), "."]
+               if any(x.get("domain") for x in fo.rows if x["field"] == r["field"]) else [])))
+    done = set()
+    for i, r in enumerate(fo.rows):
+        spi = r["small_perturbation"]
+        amp = r["reading"]["dither_amplitude"]
+        if not spi or spi["small"] or (r["field"], amp) in done:
+            continue
+        done.add((r["field"], amp))
+        k = f"{base}.rows[{i}].small_perturbation"
+        blocks.append(Para([
+            "Warning: on ", Code(r["field"]), " under the dither amplitude ",
+            Math(r"a\omega_0" if amp == "a_omega0" else "a"), " the small-perturbation "
+            "assumption fails at the inputs: ", Math(r"C\Delta/A"), " runs from ",
+            Num(f"{k}.eps_min", spi["eps_min"], ".3g"), " to ",
+            Num(f"{k}.eps_max", spi["eps_max"], ".3g"), " over the frequencies (threshold ",
+            Num(f"{k}.threshold", spi["threshold"], "g"), "; ", Math(r"\Delta"), " = ",
+            spi["Delta_definition"], " = ", Num(f"{k}.Delta", spi["Delta"], ".3g"), ")."]))
+    return blocks
 
 
 def map_main(argv: list[str] | None = None) -> int:
