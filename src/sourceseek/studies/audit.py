@@ -571,9 +571,17 @@ _GRAD_QUAD = ("grad_quadratic_a", "grad_quadratic_b", "grad_quadratic_c")
 _GRAD_CUBIC = ("grad_cubic_a", "grad_cubic_b", "grad_cubic_c")
 
 
+#: Thinned samples kept with the runs that a figure of Sec. V also draws (the paper's panels
+#: and sweeps): the record the audit makes is then the one the figure reads from the run memo
+#: (:func:`sourceseek.studies.sec5.simulate_run`), not integrated a second time for its trace.
+#: The trace enters no verdict and no number of the audit.
+_FIGURE_TRACE = R.TRACE_POINTS
+
+
 def _panel_runs(ctx: AuditContext, name: str, rd: Reading, law: str = "gradient"):
     ps = ctx.pset(name)
-    return ps, R.run_many(law, ps.field, ps, R.paper_ics(ps), reading=rd, T=ps.T)
+    return ps, R.run_many(law, ps.field, ps, R.paper_ics(ps), reading=rd, T=ps.T,
+                          keep=_FIGURE_TRACE)
 
 
 def _converges(sets: Sequence[str]):
@@ -692,7 +700,8 @@ def _esc_seeks(set_name: str):
         def judge(r, rd, lab, evidence) -> bool:
             ok = True
             for ic in ics:
-                rec = R.simulate_run("esc", ps.field, ps, ic, reading=rd, T=ps.T)
+                rec = R.simulate_run("esc", ps.field, ps, ic, reading=rd, T=ps.T,
+                                     keep=_FIGURE_TRACE)
                 if rec.ok:
                     evidence.append(Evidence(f"{_fmt_ic(ic)}: final distance", rec.d_final, "m",
                                              lab))
@@ -720,7 +729,7 @@ def _sweep_runs(ctx, sweep_name, rd, *, extend: bool):
     sets, ics = _sweep(ctx, sweep_name)
     cap = R.sweep_extension_cap(sweep_name, quick=ctx.quick) if extend else None
     return sets, ics, {(i, j): R.simulate_run("esc", ps.field, ps, ic, reading=rd, T=ps.T,
-                                              extend_to=cap)
+                                              extend_to=cap, keep=_FIGURE_TRACE)
                        for i, ps in enumerate(sets) for j, ic in enumerate(ics)}
 
 

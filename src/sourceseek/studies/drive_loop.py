@@ -28,7 +28,9 @@ References
 from __future__ import annotations
 
 import copy
+import functools
 import math
+from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -46,6 +48,7 @@ from sourceseek.core.readings import Reading
 from sourceseek.numeric.integrators import rk4_step
 from sourceseek.numeric.metrics import settling_time
 from sourceseek.studies import drive as D
+from sourceseek.studies import sec5 as R
 from sourceseek.studies.setup import Setup
 from sourceseek.symbolic import model
 from sourceseek.symbolic import symbols as S
@@ -59,6 +62,7 @@ __all__ = [
     "convergence",
     "dither_demand",
     "drive_parameter_vector",
+    "drive_run",
     "drive_study",
     "esc_interconnect",
     "simulate_esc_interconnect",
@@ -709,6 +713,111 @@ class DriveStudyResult:
         }
 
 
+@functools.lru_cache(maxsize=8)
+def _controllability(theta0: float, v0: float, dv: D.NexusDrive) -> dict[str, Any]:
+    """The controllability ranks of a drive study (no reading, no law: once per process)."""
+    ranks = {}
+    for label, (th, vv) in (("operating_point", (theta0, v0)), ("at_rest", (theta0, 0.0))):
+        ranks[label] = {
+            "theta0_deg": math.degrees(th), "v0": vv,
+            "mecanum": D.controllability_rank(D.mecanum_linearization(th, vv, robot=dv.robot)),
+            "unicycle": D.controllability_rank(D.unicycle_linearization(th, vv)),
+            "mecanum_with_motors": D.controllability_rank(
+                D.platform_with_motors(th, vv, drive=dv)),
+        }
+    return {"mecanum": ranks["operating_point"]["mecanum"],
+            "unicycle": ranks["operating_point"]["unicycle"], **ranks,
+            "law": "none (open-loop kinematics: wheel speeds or (u, omega) in)",
+            "reading": None}
+
+
+@functools.lru_cache(maxsize=8)
+def _linearization(k1: float, k2: float, theta0: float) -> dict[str, Any]:
+    """The gradient law at the source of a drive study, once per process and gains.
+
+    It is computed under its own law and reading, not the study's.
+    """
+    lin = D.gradient_law_at_source("quadratic", k1=k1, k2=k2, theta_star=theta0)
+    sym = D.gradient_law_at_source_symbolic()
+    return {**lin.to_dict(), "k1": k1, "k2": k2,
+            "symbolic_charpoly": str(sym["charpoly"]),
+            "symbolic_structure_holds": sym["residual"] == 0}
+
+
+def _omega0_entry(st: Setup, x: float, ic, horizon: float, n: int, dv: D.NexusDrive,
+                  substeps: int, source) -> tuple[dict, dict | None]:
+    """One frequency of :func:`drive_study`: ``(entry, demand)``.
+
+    The ideal run and the wheel demand it makes (demand None where the ideal loop fails),
+    and the run through the drive.
+    """
+    from sourceseek.studies import setup as study_setup
+
+    entry: dict = {"omega0": x}
+    try:
+        tr = study_setup.simulate("esc", st.field, ic, params=st.params, reading=st.reading,
+                                  T=horizon, samples=n, method="cvodes")
+    except IntegrationError as exc:
+        entry["ideal"] = {"converges": False, "failure": str(exc), "time": exc.time}
+        dem = None
+    else:
+        entry["ideal"] = convergence(tr.t, tr.z1, tr.z2, x, source)
+        dem = dither_demand(st, tr.t, tr.x, dv)
+    demand = None
+    if dem is not None:
+        ws, acc = np.abs(dem["wheel_speed"]), np.abs(dem["wheel_acceleration"])
+        late = tr.t >= tr.t[-1] / 2
+        demand = {
+            "peak_wheel_speed": float(ws.max()),
+            "steady_peak_wheel_speed": float(ws[late].max()),
+            "peak_wheel_acceleration": float(acc.max()),
+            "steady_peak_wheel_acceleration": float(acc[late].max()),
+            "peak_u": float(np.abs(dem["u"]).max()),
+            "peak_omega": float(np.abs(dem["omega"]).max()),
+            "steady_mean_abs_omega": float(np.abs(dem["omega"][late]).mean()),
+            "fraction_above_limit": float(np.mean((ws > dv.wheel_speed_limit).any(axis=1))),
+            "steady_above_limit": bool(ws[late].max() > dv.wheel_speed_limit),
+        }
+    dtr = drive_run(st, ic, horizon, drive=dv, substeps=substeps)
+    c = convergence(dtr.t, dtr.state("z1"), dtr.state("z2"), x, source)
+    c["saturated_fraction"] = dtr.saturated_fraction()
+    c["peak_realized_wheel_speed"] = float(np.abs(dtr.wheel_speeds).max())
+    c["mean_abs_yaw_rate_late"] = float(np.abs(
+        np.diff(dtr.state("theta"))[dtr.t[1:] >= dtr.t[-1] / 2]).mean() / dv.sample_time)
+    entry["through_drive"] = c
+    return entry, demand
+
+
+#: Runs through the drive kept in this process by :func:`drive_run` (each ~2.4 MB at 300 s).
+DRIVE_RUNS_KEPT = 32
+_DRIVE_RUNS: OrderedDict[tuple, DriveTrajectory] = OrderedDict()
+
+
+def drive_run(setup: Setup, ic: Sequence[float], T: float, *,
+              drive: D.NexusDrive | None = None, substeps: int = 10) -> DriveTrajectory:
+    """:func:`simulate_through_drive`, memoized by its key within the process.
+
+    The key is the loop (law, field, reading, equations), the parameter values, the
+    initial condition, the horizon, the drive and `substeps`: a study that asks again for
+    a run it (or another part of the same section) made gets the same trajectory, not a
+    second integration. The last :data:`DRIVE_RUNS_KEPT` runs are kept. The trajectory
+    returned is shared: do not modify its arrays. A run that fails raises each time.
+    """
+    dv = drive or D.NexusDrive()
+    key = (loop_key(setup.loop), tuple(sorted(setup.params.values.items())),
+           tuple(float(v) for v in ic), float(T), dv, int(substeps))
+    hit = _DRIVE_RUNS.get(key)
+    if hit is not None:
+        _DRIVE_RUNS.move_to_end(key)
+        return hit
+    tr = simulate_through_drive(setup, ic, T, drive=dv, substeps=substeps)
+    R.COMPUTED["drive_run"] = R.COMPUTED.get("drive_run", 0) + 1
+    _DRIVE_RUNS[key] = tr
+    while len(_DRIVE_RUNS) > DRIVE_RUNS_KEPT:
+        _DRIVE_RUNS.popitem(last=False)
+    return tr
+
+
 def drive_study(omega0s: Sequence[float], *, params: str = "esc_experiment",
                 field: str = "quadratic", ic: Sequence[float] = (-2.0, 1.5, 90.0),
                 reading=None, set_values=None, T: float | None = None,
@@ -791,73 +900,32 @@ def drive_study(omega0s: Sequence[float], *, params: str = "esc_experiment",
     bandwidth = D.wheel_loop_bandwidth(dv)
     at_omega0 = {x: {"gain": float(g), "phase_deg": float(p)}
                  for x, g, p in zip(om_list, gl, phl, strict=True)}
-    ranks = {}
-    for label, (th, vv) in (("operating_point", (theta0, v0)), ("at_rest", (theta0, 0.0))):
-        ranks[label] = {
-            "theta0_deg": math.degrees(th), "v0": vv,
-            "mecanum": D.controllability_rank(D.mecanum_linearization(th, vv, robot=dv.robot)),
-            "unicycle": D.controllability_rank(D.unicycle_linearization(th, vv)),
-            "mecanum_with_motors": D.controllability_rank(
-                D.platform_with_motors(th, vv, drive=dv)),
-        }
-    controllability = {"mecanum": ranks["operating_point"]["mecanum"],
-                       "unicycle": ranks["operating_point"]["unicycle"], **ranks,
-                       "law": "none (open-loop kinematics: wheel speeds or (u, omega) in)",
-                       "reading": None}
-    lin = D.gradient_law_at_source("quadratic", k1=base.params["k1"], k2=base.params["k2"],
-                                   theta_star=theta0)
-    sym = D.gradient_law_at_source_symbolic()
-    linearization = {**lin.to_dict(), "k1": base.params["k1"], "k2": base.params["k2"],
-                     "symbolic_charpoly": str(sym["charpoly"]),
-                     "symbolic_structure_holds": sym["residual"] == 0,
-                     # computed under its own law, reading and field, not the study's header
-                     "differs_from_header": {
-                         "law": lin.law != base.loop.law,
-                         "grad_perp": lin.reading.get("grad_perp") != base.reading.grad_perp,
-                         "field": lin.field != base.field.name}}
+    controllability = copy.deepcopy(_controllability(float(theta0), float(v0), dv))
+    linearization = copy.deepcopy(_linearization(base.params["k1"], base.params["k2"],
+                                                 float(theta0)))
+    # computed under its own law, reading and field, not the study's header
+    linearization["differs_from_header"] = {
+        "law": linearization["law"] != base.loop.law,
+        "grad_perp": linearization["reading"].get("grad_perp") != base.reading.grad_perp,
+        "field": linearization["field"] != base.field.name}
     peaks: dict[float, float | None] = {}
     demand: dict[float, dict | None] = {}
     conv: dict[float, bool] = {}
     runs: dict[float, dict] = {}
+    n = max(2, int(round(horizon * samples_per_second)) + 1)
     for x in om_list:
         st = replace(base, params=base.params.with_values(omega0=x))
-        n = max(2, int(round(horizon * samples_per_second)) + 1)
-        entry: dict = {"omega0": x}
-        try:
-            tr = study_setup.simulate("esc", st.field, ic, params=st.params, reading=st.reading,
-                              T=horizon, samples=n, method="cvodes")
-        except IntegrationError as exc:
-            entry["ideal"] = {"converges": False, "failure": str(exc), "time": exc.time}
-            dem = None
-        else:
-            entry["ideal"] = convergence(tr.t, tr.z1, tr.z2, x, source)
-            dem = dither_demand(st, tr.t, tr.x, dv)
-        if dem is not None:
-            ws, acc = np.abs(dem["wheel_speed"]), np.abs(dem["wheel_acceleration"])
-            late = tr.t >= tr.t[-1] / 2
-            demand[x] = {
-                "peak_wheel_speed": float(ws.max()),
-                "steady_peak_wheel_speed": float(ws[late].max()),
-                "peak_wheel_acceleration": float(acc.max()),
-                "steady_peak_wheel_acceleration": float(acc[late].max()),
-                "peak_u": float(np.abs(dem["u"]).max()),
-                "peak_omega": float(np.abs(dem["omega"]).max()),
-                "steady_mean_abs_omega": float(np.abs(dem["omega"][late]).mean()),
-                "fraction_above_limit": float(np.mean((ws > dv.wheel_speed_limit).any(axis=1))),
-                "steady_above_limit": bool(ws[late].max() > dv.wheel_speed_limit),
-            }
-            peaks[x] = float(ws.max())
-        else:
-            demand[x] = None
-            peaks[x] = None
-        dtr = simulate_through_drive(st, ic, horizon, drive=dv, substeps=substeps)
-        c = convergence(dtr.t, dtr.state("z1"), dtr.state("z2"), x, source)
-        c["saturated_fraction"] = dtr.saturated_fraction()
-        c["peak_realized_wheel_speed"] = float(np.abs(dtr.wheel_speeds).max())
-        c["mean_abs_yaw_rate_late"] = float(np.abs(
-            np.diff(dtr.state("theta"))[dtr.t[1:] >= dtr.t[-1] / 2]).mean() / dv.sample_time)
-        entry["through_drive"] = c
-        conv[x] = c["converges"]
+        # the two runs at omega0 and their numbers: a function of this key, shared with
+        # every other drive study of the report that asks for the same (sec5.shared_result)
+        key = (loop_key(st.loop), tuple(sorted(st.params.values.items())),
+               tuple(float(v) for v in ic), horizon, n, dv, int(substeps),
+               tuple(float(v) for v in source))
+        entry, dem_x = copy.deepcopy(R.shared_result(
+            "drive_omega0", key, lambda st=st, x=x: _omega0_entry(
+                st, x, ic, horizon, n, dv, substeps, source)))
+        demand[x] = dem_x
+        peaks[x] = None if dem_x is None else dem_x["peak_wheel_speed"]
+        conv[x] = entry["through_drive"]["converges"]
         runs[x] = entry
     limits = {"wheel_speed_limit": dv.wheel_speed_limit,
               "wheel_speed_no_load": dv.wheel_speed_no_load,

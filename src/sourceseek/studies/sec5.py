@@ -83,6 +83,7 @@ __all__ = [
     "run_many",
     "run_numbers",
     "random_gains",
+    "shared_result",
     "simulate_run",
     "study_method",
     "study_sizes",
@@ -417,8 +418,9 @@ SHARED_MEMO_ENV = "SOURCESEEK_RUN_MEMO"
 
 
 def clear_memo() -> None:
-    """Forget the memoized runs (tests use it to time or to recompute)."""
+    """Forget the memoized runs and shared results (tests use it to time or to recompute)."""
     _MEMO.clear()
+    _RESULTS.clear()
 
 
 def _record_to_plain(rec: RunRecord) -> dict:
@@ -464,6 +466,82 @@ def _shared_lock(keys):
             yield
         finally:
             fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+#: Results of other computations shared by key (:func:`shared_result`), in this process.
+_RESULTS: dict[tuple, object] = {}
+#: How many times each kind of :func:`shared_result` was computed in this process (tests).
+COMPUTED: dict[str, int] = {}
+
+
+def shared_result(kind: str, key: tuple, compute):
+    """The result of ``compute()`` for `key`, computed once per process and once per report.
+
+    The run memo of :func:`simulate_run` for any other computation whose result is a
+    function of its key (a run of the loop through the Nexus drive, the numbers the drive
+    study derives from one): held in this process, and, while the report's folder
+    :data:`SHARED_MEMO_ENV` exists, written there so that the report's other worker
+    processes read it instead of computing it again (the same lock per key as the runs:
+    a second process asking while the first computes waits, then reads).
+
+    Parameters
+    ----------
+    kind : str
+        What is computed (part of the key; :data:`COMPUTED` counts per kind).
+    key : tuple
+        Everything the result depends on, as plain values (its ``repr`` names the file).
+    compute : callable
+        ``compute() -> result``; the result must pickle to be shared between processes
+        (one that does not is kept in this process only). An exception is not memoized.
+
+    Returns
+    -------
+    object
+        The result (the same object on every call in one process: do not modify it).
+    """
+    full = (kind, *key)
+    if full in _RESULTS:
+        return _RESULTS[full]
+    d = _shared_dir()
+    path = d / f"{kind}-{_shared_name(full)}.pkl" if d is not None else None
+
+    def read():
+        if path is None:
+            return None
+        try:
+            with open(path, "rb") as fh:
+                return (pickle.load(fh),)
+        except (OSError, pickle.UnpicklingError, EOFError, AttributeError, TypeError):
+            return None
+
+    hit = read()
+    if hit is None:
+        with _shared_lock([full]):
+            hit = read()  # made by another process while this one waited
+            if hit is None:
+                value = compute()
+                COMPUTED[kind] = COMPUTED.get(kind, 0) + 1
+                hit = (value,)
+                if path is not None:
+                    _write_shared(path, value)
+    if len(_RESULTS) >= _MEMO_MAX:
+        _RESULTS.clear()
+    _RESULTS[full] = hit[0]
+    return hit[0]
+
+
+def _write_shared(path: Path, value) -> None:
+    """Pickle `value` to `path` atomically (readers see the whole file or none)."""
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".part")
+        with os.fdopen(fd, "wb") as fh:
+            pickle.dump(value, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, path)
+    except (OSError, pickle.PicklingError, TypeError, AttributeError):
+        # a result that cannot be shared is only computed again elsewhere
+        if tmp is not None and os.path.exists(tmp):
+            os.unlink(tmp)
 
 
 _SETUPS: dict[tuple, object] = {}
@@ -973,6 +1051,16 @@ class FigureSpec:
     chosen: str = ""
 
     @property
+    def paper_number(self) -> int:
+        """The figure's number in the paper (its place among the paper's figures)."""
+        return PAPER_FIGURES[self.paper_figure][0]
+
+    @property
+    def paper_caption(self) -> str:
+        """The paper's own caption of the figure, LaTeX source as printed."""
+        return PAPER_FIGURES[self.paper_figure][1]
+
+    @property
     def script(self) -> str:
         """Name of the analysis script (without ``.py``)."""
         return f"fig_{self.name}"
@@ -999,6 +1087,81 @@ _AS_PRINTED = {"grad_perp": "plus90", "dither_amplitude": "a_omega0", "washout_i
 _STEADY = {"grad_perp": "plus90", "dither_amplitude": "a_omega0", "washout_init": "steady"}
 _DITHER_A = {"grad_perp": "plus90", "dither_amplitude": "a", "washout_init": "steady"}
 _DITHER_A_REST = {"grad_perp": "plus90", "dither_amplitude": "a", "washout_init": "rest"}
+
+#: The paper's figures of Sec. V, by label: (figure number, the paper's caption as printed).
+#: Specification text, copied from the paper (checked against paper.tex by
+#: tests/test_reproduce.py where the paper is at hand).
+PAPER_FIGURES: dict[str, tuple[int, str]] = {
+    'Trajectories of robot from four different initial positions': (
+        5,
+        'Simulation results of the closed-loop system using the projected gradient-ascent control'
+        r' law \eqref{eq:control_laws} from four randomly chosen initial conditions, where the '
+        'potential function $J$ is given by a quadratic function $J(z_1,z_2)=-z^2_1-z^2_2$, and '
+        'the longitudinal velocity gain $k_1$ and angular velocity gain $k_2$ are set to be: (a).'
+        ' $k_1=1, k_2=1, t=1000$; (b). $k_1=1, k_2=10, t=100$; (c). $k_1=0.1, k_2=10, t=50$. The '
+        'indicated time $t$ beneath each figure gives the total running time of the robot in '
+        'approaching the source.'
+    ),
+    'boxplot of k': (
+        6,
+        'The boxplot of $T_s$ w.r.t the increasing (a). $k_1$, and (b). $k_2$ in the quadratic '
+        'map, using the projected gradient-ascent control law. $T_s$ denotes the time for robot '
+        r'approaching the final $20\%$ distance from the source, each group of robot is '
+        'initialized at 100 randomly chosen initial positions.'
+    ),
+    'four trajectories in non-quadratic': (
+        7,
+        'Simulation results of the closed-loop system using the projected gradient-ascent control'
+        r' law \eqref{eq:control_laws}, where the potential function $J$ is given by a non-'
+        'quadratic function$J(z_1,z_2)=-z^2_1-(z^2_2-z^3_1)^2$, and the longitudinal velocity '
+        'gain $k_1$ and angular velocity gain $k_2$ are set to be: (a). $k_1=1, k_2=20$; (b). '
+        '$k_1=0.1, k_2=20$; (c). $k_1=0.1, k_2=5 $. The indicated time $t$ beneath each figure '
+        'gives the total running time of the robot in approaching the source.'
+    ),
+    'Trajectories of robot in quadratic map': (
+        8,
+        'Simulation results of the closed-loop system using the ESC-based projected gradient-'
+        r'ascent control law as in Proposition \ref{prop_2}. The case of quadratic potential '
+        'function is shown in (a) and (b) and that of non-quadratic one ( '
+        '$J(z_1,z_2)=-z^2_1-(z_2-z^2_1)^2$) is shown in (c) and (d) with the associated random '
+        'initial conditions.'
+    ),
+    'four w': (
+        9,
+        'Simulation results of the closed-loop system using ESC-based projected gradient-ascent '
+        'control law and various dither signals in the quadratic map ( $J(z_1,z_2)=-z^2_1-z^2_2$,'
+        r' with fixed $k_1=1$, $k_2=20$). The higher $\omega_0$ results in the slower overall '
+        'robot motion and lower amplitude oscillations.'
+    ),
+    'p_t_ESC_w_z': (
+        10,
+        'The plot of robot position as a function of time using ESC-based projected gradient-'
+        r'ascent control law with different values of $\omega_0$ in quadratic map. Different time '
+        r'scale is used for different $\omega_0$ which is due to the different settling time.'
+    ),
+    'box_w': (
+        11,
+        'The boxplot of settling time $T_s$ of the robot in a quadratic map using the ESC-based '
+        r'projected gradient-ascent control law with five different $\omega_0$ and with fixed '
+        r'$k_1=1, k_2=20, a=2$. For each $\omega_0$, the robot is initialized at 100 random '
+        'initial positions.'
+    ),
+    'four-w-non': (
+        12,
+        'Simulation results of the closed-loop system based on various dither signals in the non-'
+        'quadratic map ($k_1=1$, $k_2=20$, $J(z_1,z_2)=-z^2_1-(z_2-z^2_1)^2$), using the ESC-'
+        'based projected gradient-ascent control law. All the initial state of robot are set to '
+        '$[-1,2,-60^o]$.'
+    ),
+    'p_t_ESC_w_z_n': (
+        13,
+        'The plot of robot position as a function of time where ESC-based projected gradient-'
+        r'ascent control law is used with different values of $\omega_0$ in non-quadratic map. The'
+        ' initial state of robot is set to be $[-1,2,-60^o]$. Different time scale is used for '
+        r'different $\omega_0$ which is due to the different settling time.'
+    ),
+}
+
 
 FIGURES: dict[str, FigureSpec] = {
     f.name: f

@@ -69,7 +69,7 @@ def _sensitivity(omega0s, T, drive, ic, reading) -> dict:
     base = study_setup.resolve_setup("esc", "quadratic", params="esc_experiment", reading=reading)
     for w in omega0s:
         st = replace(base, params=base.params.with_values(omega0=w))
-        tr = L.simulate_through_drive(st, ic, T, drive=drive)
+        tr = L.drive_run(st, ic, T, drive=drive)
         c = L.convergence(tr.t, tr.state("z1"), tr.state("z2"), w)
         conv[w], ts[f"{w:g}"] = c["converges"], c["T_s_first_entry"]
     hi, lo = _boundary(conv)
@@ -363,7 +363,7 @@ def plot_study(study: dict, out_dir: str | Path, *, force: bool = False) -> list
     for ax, w in zip(np.atleast_1d(axes), picks, strict=True):
         st = study_setup.resolve_setup("esc", study["field"], params=study["params"],
                                set_values={"omega0": w}, reading=study["reading"])
-        dtr = L.simulate_through_drive(st, study["ic"], study["T"], drive=dv)
+        dtr = L.drive_run(st, study["ic"], study["T"], drive=dv)
         ax.plot(dtr.state("z1"), dtr.state("z2"), lw=0.7, label="through the drive")
         try:
             tr = study_setup.simulate("esc", st.field, study["ic"], params=st.params,
