@@ -123,7 +123,7 @@ def _stray_numbers(blocks, section_results) -> list:
 
     leaves: list = []
     _numeric_leaves(section_results, leaves)
-    text = render_markdown(blocks, mark_numbers=True)
+    text = render_markdown(blocks, mark_numbers=True, typeset=False)
     text = re.sub(re.escape(NUM_MARKS[0]) + ".*?" + re.escape(NUM_MARKS[1]), " ", text,
                   flags=re.S)
     text = re.sub(r"\$\$.*?\$\$", " ", text, flags=re.S)
@@ -250,3 +250,139 @@ def test_settings_that_change_results_are_part_of_the_cache_key(monkeypatch, tmp
     assert R._cache_entry(prov, ctx) == base
     monkeypatch.setenv("SOURCESEEK_SYMBOLIC_TIMEOUT", "1")
     assert R._cache_entry(prov, ctx) != base
+
+
+# --- typesetting (issue 17): math, layout, figures, the front page, the Markdown ---------------
+
+
+def test_no_ascii_math_in_the_typeset_latex(quick_report):
+    from sourceseek.report.prose import ascii_math_leftovers
+
+    _, out = quick_report
+    left = ascii_math_leftovers((out / "report.tex").read_text())
+    assert not left, f"{len(left)} ASCII-math leftovers, e.g. {left[:5]}"
+
+
+def test_the_ascii_math_scan_can_fail():
+    from sourceseek.report.prose import ascii_math_leftovers
+
+    tex = (r"\begin{document} e(omega0) = max ||z|| for <grad J, v> at (60 deg) True "
+           r"$\omega_0$ \texttt{omega0} \section{\texorpdfstring{$a$}{omega0}}")
+    found = {t for t, _ in ascii_math_leftovers(tex)}
+    assert found == {"omega0", "||", "<grad", "grad", "deg)", "True"}
+
+
+@pytest.mark.skipif(shutil.which("pdflatex") is None, reason="no LaTeX engine")
+def test_no_overfull_boxes(quick_report):
+    _, out = quick_report
+    log = (out / "report.latex.log").read_text(errors="replace")
+    boxes = re.findall(r"Overfull \\[hv]box \(([\d.]+)pt too \w+\)[^\n]*", log)
+    assert not boxes, f"{len(boxes)} overfull boxes, widest {max(map(float, boxes))} pt"
+
+
+def _pdf_font_sizes(pdf) -> list[float]:
+    """The font sizes (``Tf``) of every text in a PDF's content streams [pt at natural size]."""
+    import zlib
+
+    data = pdf.read_bytes()
+    sizes = []
+    for m in re.finditer(rb"stream\r?\n(.*?)endstream", data, re.S):
+        try:
+            text = zlib.decompress(m.group(1)).decode("latin-1")
+        except zlib.error:
+            text = m.group(1).decode("latin-1")
+        sizes += [float(x) for x in re.findall(r"/\S+ ([\d.]+) Tf", text)]
+    return sizes
+
+
+def _page_width_pt(pdf) -> float:
+    info = subprocess.run(["pdfinfo", str(pdf)], capture_output=True, text=True,
+                          check=True).stdout
+    return float(re.search(r"Page size:\s+([\d.]+) x", info).group(1))
+
+
+def test_pdf_font_sizes_are_read_from_the_content_streams(tmp_path):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(3, 1))
+    fig.text(0.1, 0.5, "ten", fontsize=10)
+    fig.text(0.5, 0.5, "six", fontsize=6, rotation=90)
+    fig.text(0.7, 0.5, "$10^{2}$", fontsize=10)
+    fig.savefig(tmp_path / "f.pdf")
+    sizes = _pdf_font_sizes(tmp_path / "f.pdf")
+    assert min(sizes) == pytest.approx(6.0) and max(sizes) == pytest.approx(10.0)
+    assert any(s == pytest.approx(7.0) for s in sizes)  # the superscript, at 0.7
+
+
+@pytest.mark.skipif(shutil.which("pdflatex") is None or shutil.which("pdfinfo") is None,
+                    reason="no LaTeX engine or no poppler")
+def test_figure_text_is_at_least_8pt_at_print_size(quick_report):
+    """Each figure's smallest font size in its PDF, times the scale LaTeX prints it at."""
+    _, out = quick_report
+    log = (out / "report.latex.log").read_text(errors="replace")
+    used = re.findall(r"<use (figures/[^>]+\.pdf)>.*?Requested size: ([\d.]+)pt x", log, re.S)
+    assert used, "no figure found in the LaTeX log"
+    small = []
+    for name, width in dict(used).items():
+        scale = float(width) / _page_width_pt(out / name)
+        sizes = _pdf_font_sizes(out / name)
+        if sizes and min(sizes) * scale < 7.95:
+            small.append((name, round(min(sizes) * scale, 2)))
+    assert not small, f"figure text below 8 pt at print size: {small}"
+
+
+def test_page_one_lists_the_findings_with_links(quick_report):
+    from sourceseek.report.document import anchor
+
+    _, out = quick_report
+    md = (out / "report.md").read_text()
+    head = md.split("## ", 2)[1]
+    assert head.startswith("Findings")
+    links = re.findall(r"\]\(#(sec-[\w-]+)\)", head)
+    assert len(links) >= 5
+    for target in links:
+        assert f'<a id="{target}"></a>' in md, target
+    for word in ("Verified", "Refuted", "Corrected"):
+        assert f"| {word} |" in head
+    assert "git commit" in md and "@techreport{" in md
+    tex = (out / "report.tex").read_text()
+    assert tex.index("Findings") < tex.index(r"\tableofcontents")
+    assert anchor("prop1") in tex
+
+
+def test_sec5_figures_carry_the_paper_figure_numbers(quick_report):
+    from sourceseek.studies.sec5 import FIGURES
+
+    _, out = quick_report
+    md = (out / "report.md").read_text()
+    for spec in FIGURES.values():
+        assert f"Fig. {spec.paper_number} of the paper" in md, spec.name
+    assert "Fig. '" not in md
+
+
+def test_report_md_renders_without_raw_latex(quick_report):
+    """Rendered by markdown-it-py with its dollar-math plugin, as a forge renders it."""
+    from markdown_it import MarkdownIt
+    from mdit_py_plugins.dollarmath import dollarmath_plugin
+
+    _, out = quick_report
+    md = (out / "report.md").read_text()
+    tokens = MarkdownIt("commonmark").enable("table").use(dollarmath_plugin).parse(md)
+    leftovers, maths, images = [], 0, []
+
+    def walk(toks):
+        nonlocal maths
+        for t in toks:
+            if t.type.startswith("math"):
+                maths += 1
+            elif t.type == "image":
+                images.append(t.attrs["src"])
+            elif t.type == "text" and re.search(r"\\[A-Za-z]+|\$|\^\{|_\{", t.content):
+                leftovers.append(t.content[:80])
+            if t.children:
+                walk(t.children)
+
+    walk(tokens)
+    assert maths > 100
+    assert not leftovers, f"raw LaTeX in the rendered text: {leftovers[:5]}"
+    assert images and all((out / src).is_file() for src in images)

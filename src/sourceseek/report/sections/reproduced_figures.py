@@ -88,7 +88,7 @@ def report_section(ctx):
     for spec in R.FIGURES.values():
         mod = figure_module(spec.name)
         fres = res["figures"][spec.name]
-        sec.blocks.append(Heading(f"Fig. '{spec.paper_figure}'", 2))
+        sec.blocks.append(Heading(f"Fig. {spec.paper_number} of the paper: {spec.title}", 2))
         text = [spec.title[0].upper() + spec.title[1:] if not spec.title.startswith("z")
                 else spec.title, ". Script: ",
                 Code(f"analysis/{spec.script}.py"), "."]
