@@ -62,12 +62,12 @@ def map_line(n: int) -> str:
 
     for batched in (False, True):  # warm the derivations and the compiled kernels
         validity_map(k2a=(0.6, 3.0), omega0=(50.0,), T=0.5, batched=batched)
-    kw = {"k2a": DEFAULT_K2A[:n], "omega0": DEFAULT_MAP_OMEGA0[:n], "T": 4.0}
+    k2a, omega0, T = DEFAULT_K2A[:n], DEFAULT_MAP_OMEGA0[:n], 4.0
     t0 = time.perf_counter()
-    slow = validity_map(batched=False, **kw)
+    slow = validity_map(batched=False, k2a=k2a, omega0=omega0, T=T)
     t_slow = time.perf_counter() - t0
     t0 = time.perf_counter()
-    fast = validity_map(batched=True, **kw)
+    fast = validity_map(batched=True, k2a=k2a, omega0=omega0, T=T)
     t_fast = time.perf_counter() - t0
     diff = max((abs(x - y) for m in slow.models for rs, rf in zip(slow.errors[m], fast.errors[m],
                                                                   strict=True)

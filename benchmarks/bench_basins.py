@@ -78,14 +78,22 @@ def check_user_rhs(compiled, p, rhs) -> float:
     return worst
 
 
+class _Away:
+    """RK45's terminal event: the distance to the source reaches the escape radius."""
+
+    terminal = True  # read by solve_ivp
+
+    def __init__(self, escape_radius: float) -> None:
+        self.escape_radius = escape_radius
+
+    def __call__(self, t, x) -> float:
+        return math.hypot(x[0], x[1]) - self.escape_radius
+
+
 def rk45_member(rhs, x0, defs) -> tuple[str, float, int]:
     """One member by RK45, classified by the study's definitions; (outcome, CPU s, nfev)."""
     tg = np.linspace(0.0, defs.T, int(defs.samples))
-
-    def away(t, x):
-        return math.hypot(x[0], x[1]) - defs.escape_radius
-
-    away.terminal = True
+    away = _Away(defs.escape_radius)
     t0 = time.process_time()
     sol = solve_ivp(rhs, (0.0, defs.T), x0, method="RK45", rtol=defs.rtol, atol=defs.atol,
                     t_eval=tg, events=away)
@@ -126,10 +134,13 @@ def main(argv=None) -> int:
 
     rng = np.random.default_rng(SEED)
     pick = np.sort(rng.choice(members, size=n_sample, replace=False))
-    rk_cpu, rk_nfev, agree, rk_out = 0.0, 0, 0, {}
+    rk_out: dict[str, int] = {}
+    rk_cpu, rk_nfev, agree = 0.0, 0, 0
+    eta0, n_rhs = m.grid.eta0, m.grid.n_rhs
+    assert eta0 is not None and n_rhs is not None, "the ESC map has eta(0) and rhs counts"
     for i in pick:
         ic = m.grid.ics[i]
-        x0 = [ic[0], ic[1], math.radians(ic[2]), float(m.grid.eta0[i])]
+        x0 = [ic[0], ic[1], math.radians(ic[2]), float(eta0[i])]
         out, c, nf = rk45_member(rhs, x0, defs)
         rk_cpu += c
         rk_nfev += nf
@@ -153,7 +164,7 @@ def main(argv=None) -> int:
           f"{rk_nfev / n_sample:.0f} rhs evaluations per member); outcomes {rk_out}; "
           f"extrapolated to the map: {rk_total:.1f} s")
     esc = m.grid.outcome == B.BASIN_OUTCOMES.index("escaped")
-    share = float(np.sum(m.grid.n_rhs[esc]) / max(1, np.sum(m.grid.n_rhs)))
+    share = float(np.sum(n_rhs[esc]) / max(1, np.sum(n_rhs)))
     print(f"share of the toolkit's rhs evaluations spent on the {int(esc.sum())} escaped members "
           f"(run until the kernel's step budget of {defs.max_steps} per sample is spent): "
           f"{share:.3f}")

@@ -298,7 +298,9 @@ def _pdf_font_sizes(pdf) -> list[float]:
 def _page_width_pt(pdf) -> float:
     info = subprocess.run(["pdfinfo", str(pdf)], capture_output=True, text=True,
                           check=True).stdout
-    return float(re.search(r"Page size:\s+([\d.]+) x", info).group(1))
+    m = re.search(r"Page size:\s+([\d.]+) x", info)
+    assert m, info
+    return float(m.group(1))
 
 
 def test_pdf_font_sizes_are_read_from_the_content_streams(tmp_path):
@@ -322,13 +324,16 @@ def test_figure_text_is_at_least_8pt_at_print_size(quick_report):
     log = (out / "report.latex.log").read_text(errors="replace")
     used = re.findall(r"<use (figures/[^>]+\.pdf)>.*?Requested size: ([\d.]+)pt x", log, re.S)
     assert used, "no figure found in the LaTeX log"
-    small = []
+    small = [(n, p) for n, p in _printed_sizes(out, used) if p < 7.95]
+    assert not small, f"figure text below 8 pt at print size: {small}"
+
+
+def _printed_sizes(out, used):
     for name, width in dict(used).items():
         scale = float(width) / _page_width_pt(out / name)
         sizes = _pdf_font_sizes(out / name)
-        if sizes and min(sizes) * scale < 7.95:
-            small.append((name, round(min(sizes) * scale, 2)))
-    assert not small, f"figure text below 8 pt at print size: {small}"
+        if sizes:
+            yield name, round(min(sizes) * scale, 2)
 
 
 def test_page_one_lists_the_findings_with_links(quick_report):

@@ -13,6 +13,8 @@ starts, classified on every map's settings.
 
 from __future__ import annotations
 
+from typing import Any
+
 from sourceseek.cli._common import (
     add_force_option,
     add_model_options,
@@ -125,7 +127,8 @@ def run(args) -> int:
     if args.json:
         emit_json(res.to_dict())
         return 0
-    d = res.to_dict()
+    # the JSON-ready form: values of several kinds (lists, dicts, numbers), like json.loads'
+    d: dict[str, Any] = res.to_dict()
     print(f"law {res.law}, field {res.field}, source {tuple(d['source'])}")
     print("definitions: " + res.definitions.describe())
     print("early stopping: " + res.notes[0])

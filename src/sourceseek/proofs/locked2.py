@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 import sys
+from typing import TypedDict
 
 import numpy as np
 import sympy as sp
@@ -60,9 +61,17 @@ HYPOTHESES = [
     "C_z1 = C_z2 (the Sec. V set)",
     "the averaging error is the one measured on [0, T] (finite horizon)",
 ]
+
+
+class _Measure(TypedDict):
+    ic: tuple[float, float, float]
+    omega0: tuple[float, ...]
+    T: float
+
+
 #: The Sec. V ESC parameters and the run whose measured error enters step 4.
 SEC5 = {"k1": 1.0, "k2": 20.0, "a": 0.2, "h": 3.0, "C_z1": 0.5, "C_z2": 0.5}
-MEASURE = {"ic": (-7.0, 6.0, 90.0), "omega0": (100.0, 200.0, 400.0), "T": 20.0}
+MEASURE: _Measure = {"ic": (-7.0, 6.0, 90.0), "omega0": (100.0, 200.0, 400.0), "T": 20.0}
 #: Margin of the washout interval H_r beyond the range of the averaged J on the box.
 DELTA = 1.0
 

@@ -26,6 +26,7 @@ from typing import Any
 from sourceseek.report.document import (
     Code,
     Heading,
+    Inline,
     Num,
     Para,
     Ref,
@@ -297,7 +298,7 @@ def front_blocks(results: Results, prov: Mapping[str, str], *, quick: bool) -> t
         "the section that shows it and the command that reproduces it follow each sentence.",
         " This is a quick run: sizes are reduced, and some verdicts are undetermined for want "
         "of data." if quick else ""])]
-    rows = []
+    rows: list[list[Inline | list[Inline]]] = []
     for f in found:
         rows.append([_KIND_TITLE[f.kind], [*f.parts, " (", Ref(f.section, "section"), ")"],
                      Code(f.command)])

@@ -30,6 +30,7 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -115,9 +116,10 @@ class ValidityMap:
     ic: list[float]
     reading: dict
     params: dict
-    notes: list[str] = field(default_factory=list)
+    # dataclasses.field: the attribute `field` above shadows the name for the checker
+    notes: list[str] = dataclasses.field(default_factory=list)
     wall_time_s: float = 0.0
-    batching: dict = field(default_factory=dict)
+    batching: dict = dataclasses.field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """JSON-ready dictionary."""
@@ -199,11 +201,11 @@ def validity_map(
     names = resolve_models(models)
     setup = resolve_setup("esc", field_name, params=params, set_values=sv, reading=reading)
     k2 = float(setup.params.values["k2"])
-    errors = {m: [] for m in names}
+    errors: dict[str, list[list[float | None]]] = {m: [] for m in names}
     solver: dict = {m: [] for m in names}
-    applies = {m: [] for m in names}
-    reasons = {m: [] for m in names}
-    orders = {m: [] for m in names}
+    applies: dict[str, list[bool]] = {m: [] for m in names}
+    reasons: dict[str, list[str]] = {m: [] for m in names}
+    orders: dict[str, list[dict]] = {m: [] for m in names}
     notes: list[str] = []
     a_vals = [x / k2 for x in rows]
     if scheduler is not None and not batched:

@@ -411,7 +411,11 @@ def unlocked_error(field="quadratic", ic=(-7.0, 6.0, 90.0), *, omega0=DEFAULT_OM
         evidence["orbit_average"] = {"error": str(exc)}
     full = unlocked_full_loop(setup, um)
     mod = _unlocked_model_loop(um)
-    errs, pointwise, today, solver, fails = [], [], [], [], []
+    errs: list[float | None] = []
+    pointwise: list[float | None] = []
+    today: list[float | None] = []
+    solver: list[float | None] = []
+    fails: list[str | None] = []
     curves = {}
     for w in omegas:
         vals = dict(base, omega0=w)
@@ -576,7 +580,9 @@ def dither_a_error(field="quadratic", ic=(-7.0, 6.0, 90.0), *, omega0=DEFAULT_OM
                            f"(up to {max(bad):g} rad/s)")
     full = dither_a_full_loop(setup)
     mod = _dither_a_model_loop(dm, setup.loop)
-    errs, solver, fails = [], [], []
+    errs: list[float | None] = []
+    solver: list[float | None] = []
+    fails: list[str | None] = []
     curves = {}
     for w, Ti in zip(omegas, horizons, strict=True):
         vals = dict(base, omega0=w)

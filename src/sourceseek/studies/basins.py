@@ -67,6 +67,7 @@ import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TypedDict
 
 import numpy as np
 
@@ -229,7 +230,7 @@ class Members:
         Keys ``z1, z2, theta_deg, eta0, omega0, outcome, t_end`` (the contract) and
         ``final_distance, t_enter, cause, kind``.
         """
-        out = []
+        out: list[dict[str, object]] = []
         for i in range(len(self)):
             out.append({
                 "z1": float(self.ics[i, 0]), "z2": float(self.ics[i, 1]),
@@ -285,9 +286,20 @@ def relative_of(source: Sequence[float], ic: Sequence[float]) -> tuple[float, fl
     return d, bearing, rel
 
 
+class Classification(TypedDict):
+    """What :func:`classify_members` returns: arrays of shape (B,), and the causes."""
+
+    outcome: np.ndarray
+    t_end: np.ndarray
+    final_distance: np.ndarray
+    window_max_distance: np.ndarray
+    t_enter: np.ndarray
+    cause: list[str]
+
+
 def classify_members(X: np.ndarray, tgrid: np.ndarray, status: np.ndarray,
                      t_fail: np.ndarray, x_fail: np.ndarray, source: Sequence[float],
-                     defs: BasinDefinitions) -> dict[str, object]:
+                     defs: BasinDefinitions) -> Classification:
     """Classify B integrated members by the definitions.
 
     Parameters
@@ -408,7 +420,7 @@ def _run_members(setup: Setup, ics: np.ndarray, omega0: float | None,
     else:
         eta0 = None if _eta_index(setup) is None else np.zeros(0)
     tgrid = np.linspace(0.0, defs.T, int(defs.samples))
-    parts: list[dict] = []
+    parts: list[Classification] = []
     n_rhs = 0
     per_rhs: list[np.ndarray] = []
     wall = 0.0
@@ -454,9 +466,14 @@ def _run_members(setup: Setup, ics: np.ndarray, omega0: float | None,
             per_rhs.append(counts.copy())
         wall += time.perf_counter() - t0
         parts.append(classify_members(X, tgrid, status, tf, xf, source, defs))
+    cat: Classification
     if parts:
-        cat = {k: (np.concatenate([p[k] for p in parts]) if k != "cause"
-                   else sum((p[k] for p in parts), [])) for k in parts[0]}
+        cat = {"outcome": np.concatenate([p["outcome"] for p in parts]),
+               "t_end": np.concatenate([p["t_end"] for p in parts]),
+               "final_distance": np.concatenate([p["final_distance"] for p in parts]),
+               "window_max_distance": np.concatenate([p["window_max_distance"] for p in parts]),
+               "t_enter": np.concatenate([p["t_enter"] for p in parts]),
+               "cause": sum((p["cause"] for p in parts), [])}
     else:
         cat = {"outcome": np.zeros(0, int), "t_end": np.zeros(0), "final_distance": np.zeros(0),
                "window_max_distance": np.zeros(0), "t_enter": np.zeros(0), "cause": []}
@@ -575,7 +592,7 @@ class BasinMap:
         D, H = self.distances, self.headings
         if not (D[0] <= d <= D[-1]):
             return {"inside_map": False}
-        i = int(min(np.searchsorted(D, d, side="right") - 1, len(D) - 2))
+        i = min(int(np.searchsorted(D, d, side="right")) - 1, len(D) - 2)
         step = 360.0 / len(H)
         j0 = int(math.floor((rel - H[0]) / step)) % len(H)
         j1 = (j0 + 1) % len(H)
@@ -628,6 +645,24 @@ def _q0(setup: Setup, eta0: np.ndarray | None, ics: np.ndarray, omega0: float | 
     B = ics.shape[0]
     J0 = np.asarray(sig.map(B)(np.zeros((1, B)), X0.T, P.T)[names.index("J")]).ravel()
     return C * np.abs(J0 - eta0) / abs(A)
+
+
+class _Dispatch(TypedDict):
+    """Where :func:`_run_members` integrates (its keywords)."""
+
+    scheduler: str | None
+    threads: int | None
+
+
+@dataclass
+class _Bracket:
+    """A bracket of the boundary along one ray of :func:`basin_map` (bisected in place)."""
+
+    j: int  # heading index
+    d_not_escaped: float  # distance on the side that did not escape [m]
+    d_escaped: float  # distance on the escaped side [m]
+    sides: str  # "converged|escaped" or "undecided|escaped"
+    status: str  # "open", then "undecided midpoint" (resolved later by the width)
 
 
 def basin_map(setup: Setup, *, omega0: float | None, defs: BasinDefinitions,
@@ -683,31 +718,32 @@ def basin_map(setup: Setup, *, omega0: float | None, defs: BasinDefinitions,
     H = np.linspace(-180.0, 180.0, N, endpoint=False)
     dd, hh = np.meshgrid(D, H, indexing="ij")
     ics = start_of(src, dd.ravel(), hh.ravel(), bearing_deg)
-    kw = {"scheduler": scheduler, "threads": threads}
+    kw: _Dispatch = {"scheduler": scheduler, "threads": threads}
     grid, s1 = _run_members(setup, ics, omega0, eta0_fraction, defs, src, kind="grid", **kw)
     q0 = _q0(setup, grid.eta0, ics, omega0, setup.reading)
     G = grid.outcome.reshape(N, N)
-    # brackets along the rays: [j, d on the side that did not escape, d escaped, sides, status]
-    brackets = []
+    # brackets along the rays: j, d on the side that did not escape, d escaped, sides, status
+    brackets: list[_Bracket] = []
     for j in range(N):
         for i in range(N - 1):
             lo, hi = int(G[i, j]), int(G[i + 1, j])
             if _ESC in (lo, hi) and lo != hi:
                 other = lo if hi == _ESC else hi
                 dn, de = (D[i], D[i + 1]) if hi == _ESC else (D[i + 1], D[i])
-                brackets.append([j, float(dn), float(de),
-                                 f"{BASIN_OUTCOMES[other]}|escaped", "open"])
+                brackets.append(_Bracket(j, float(dn), float(de),
+                                         f"{BASIN_OUTCOMES[other]}|escaped", "open"))
     refined = _run_members(setup, np.zeros((0, 3)), omega0, eta0_fraction, defs, src,
                            kind="refine", **kw)[0]
     n_rhs, wall = s1["n_rhs"], s1["wall_time_s"]
     rounds = 0
     while refine:
-        open_ = [b for b in brackets if b[4] == "open" and abs(b[2] - b[1]) > boundary_tol]
+        open_ = [b for b in brackets
+                 if b.status == "open" and abs(b.d_escaped - b.d_not_escaped) > boundary_tol]
         if not open_:
             break
         rounds += 1
-        mids = np.array([0.5 * (b[1] + b[2]) for b in open_])
-        ics_m = start_of(src, mids, [H[b[0]] for b in open_], bearing_deg)
+        mids = np.array([0.5 * (b.d_not_escaped + b.d_escaped) for b in open_])
+        ics_m = start_of(src, mids, [H[b.j] for b in open_], bearing_deg)
         mem, s = _run_members(setup, ics_m, omega0, eta0_fraction, defs, src, kind="refine",
                               **kw)
         n_rhs += s["n_rhs"]
@@ -715,14 +751,15 @@ def basin_map(setup: Setup, *, omega0: float | None, defs: BasinDefinitions,
         refined = _concat(refined, mem)
         for b, m, o in zip(open_, mids, mem.outcome, strict=True):
             if o == _ESC:
-                b[2] = float(m)
-            elif b[3] == "undecided|escaped" or o == _CONV:
-                b[1] = float(m)
+                b.d_escaped = float(m)
+            elif b.sides == "undecided|escaped" or o == _CONV:
+                b.d_not_escaped = float(m)
             else:  # an undecided midpoint between converged and escaped
-                b[1] = b[2] = float(m)
-                b[4] = "undecided midpoint"
+                b.d_not_escaped = b.d_escaped = float(m)
+                b.status = "undecided midpoint"
     boundary = []
-    for j, dn, de, sides, stat in brackets:
+    for br in brackets:
+        j, dn, de, sides, stat = br.j, br.d_not_escaped, br.d_escaped, br.sides, br.status
         width = abs(de - dn)
         if stat == "open":
             stat = "resolved" if width <= boundary_tol else "not refined"

@@ -52,11 +52,12 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 import sympy as sp
@@ -114,9 +115,20 @@ SEARCH_SPACES: dict[str, dict[str, Any]] = {
                    "fixed": {"d_0": 1.0}, "tied": {}},
 }
 
-_SETTINGS = {
-    False: dict(budget=48, n_tune=6, n_eval=18, T=200.0, noise_runs=12),
-    True: dict(budget=4, n_tune=3, n_eval=6, T=100.0, noise_runs=4),
+
+class _Settings(TypedDict):
+    """The size of one variant of the study (:func:`compare_laws`)."""
+
+    budget: int
+    n_tune: int
+    n_eval: int
+    T: float
+    noise_runs: int
+
+
+_SETTINGS: dict[bool, _Settings] = {
+    False: _Settings(budget=48, n_tune=6, n_eval=18, T=200.0, noise_runs=12),
+    True: _Settings(budget=4, n_tune=3, n_eval=6, T=100.0, noise_runs=4),
 }
 _SAMPLE_DT = 0.05  # output sample spacing [s]
 #: The comparison's default reading: every washout starts steady, eta(0) = J(z(0)). With
@@ -344,7 +356,8 @@ class LawResult:
     gains: dict[str, float] | None
     admissible: int
     tuning_median_ts: float | None
-    rejected: dict[str, int] = field(default_factory=dict)
+    # ``dataclasses.field``: the attribute ``field`` above shadows the name in the class body
+    rejected: dict[str, int] = dataclasses.field(default_factory=dict)
     median_ts: float | None = None
     ts_iqr: list[float | None] | None = None
     median_ts_converged: float | None = None
@@ -444,15 +457,15 @@ def _verdicts(results: Sequence[LawResult], fields: Sequence[str],
     out = []
     for f in fields:
         for key, smaller in METRICS.items():
-            vals = {r.law: _metric(r, key) for r in results if r.field == f}
-            vals = {k: v for k, v in vals.items() if v is not None and math.isfinite(v)}
+            raw = {r.law: _metric(r, key) for r in results if r.field == f}
+            vals = {k: v for k, v in raw.items() if v is not None and math.isfinite(v)}
             if not vals:
                 continue
             pick = min if smaller else max
             best = pick(vals.values())
             peers = {k: v for k, v in vals.items() if k not in PAPER_LAWS}
             peer_best = pick(peers.values()) if peers else None
-            against = {}
+            against: dict[str, dict[str, Any] | None] = {}
             for law in PAPER_LAWS:
                 v = vals.get(law)
                 if v is None or peer_best is None:
@@ -600,7 +613,7 @@ def compare_laws(fields: Sequence[str] = COMPARE_FIELDS, laws: Sequence[str] = C
     CompareResult
     """
     start = time.perf_counter()
-    cfg = dict(_SETTINGS[bool(quick)])
+    cfg = _SETTINGS[bool(quick)].copy()
     if budget is not None:
         if isinstance(budget, bool) or int(budget) != budget or budget < 1:
             raise ParameterError(f"budget must be a positive integer, got {budget!r}")
@@ -651,7 +664,7 @@ def compare_laws(fields: Sequence[str] = COMPARE_FIELDS, laws: Sequence[str] = C
             ev_runs = _run_batch(comp, ev, [_law_values(best)] * ev.shape[0], T, f)
             trajectories[f][law] = {"z1": ev_runs.z1, "z2": ev_runs.z2,
                                     "converged": ev_runs.converged}
-            c = ev_runs.converged
+            conv = ev_runs.converged
             tmed = best_key[0] if best_key and math.isfinite(best_key[0]) else None
             noise_d = None
             if noise and f == "fan":
@@ -671,11 +684,11 @@ def compare_laws(fields: Sequence[str] = COMPARE_FIELDS, laws: Sequence[str] = C
                 ts_iqr=[_finite_or_none(float(q)) for q in np.percentile(
                     np.where(np.isfinite(ev_runs.ts), ev_runs.ts, np.inf), [25, 75],
                     method="lower")],
-                median_ts_converged=_nanmedian(ev_runs.ts[c]),
-                basin_fraction=float(c.mean()),
-                residual_radius=_nanmedian(ev_runs.residual[c]),
-                final_offset=_nanmedian(ev_runs.offset[c]),
-                path_length=_nanmedian(ev_runs.path[c]),
+                median_ts_converged=_nanmedian(ev_runs.ts[conv]),
+                basin_fraction=float(conv.mean()),
+                residual_radius=_nanmedian(ev_runs.residual[conv]),
+                final_offset=_nanmedian(ev_runs.offset[conv]),
+                path_length=_nanmedian(ev_runs.path[conv]),
                 peak_wheel_speed=float(np.nanmax(ev_runs.peak_wheel)),
                 wheel_limit_respected=bool(np.nanmax(ev_runs.peak_wheel) <= limit),
                 median_final_distance=_nanmedian(ev_runs.final_mean),
@@ -726,13 +739,31 @@ def compare_laws(fields: Sequence[str] = COMPARE_FIELDS, laws: Sequence[str] = C
 # The peer laws against their papers' own examples
 # --------------------------------------------------------------------------
 
+class _NewtonExample(TypedDict):
+    """The keys of :data:`NEWTON_EXAMPLE`."""
+
+    w: float
+    Omega: float
+    alpha: float
+    omega_d: float
+    p: float
+    h: float
+    H: float
+    F_star: float
+    source: tuple[float, float]
+    x0: tuple[float, float, float]
+    d0: float
+    T: float
+
+
 #: [4] = Todorovski and Krstic, arXiv:2307.11923, Sec. VI: w = 15, w0 = 1, alpha = 2,
 #: omega_d = 0.3, p = 0.61 (c = w^(1-p), alpha~ = alpha w^p, so a = alpha~ / w), h = 1 and
 #: T = 50 s (the authors' script Sim_NSS_Plots_Paper.m), F = 5 - H/2 |x - (1, -1)|^2 with
 #: H = 1/100, x0 = (4, -4), theta0 = 0, nu0 = 0 (washout at rest), d0 = 1.
-NEWTON_EXAMPLE = {"w": 15.0, "Omega": 1.0, "alpha": 2.0, "omega_d": 0.3, "p": 0.61, "h": 1.0,
-                  "H": 0.01, "F_star": 5.0, "source": (1.0, -1.0), "x0": (4.0, -4.0, 0.0),
-                  "d0": 1.0, "T": 50.0}
+NEWTON_EXAMPLE: _NewtonExample = {
+    "w": 15.0, "Omega": 1.0, "alpha": 2.0, "omega_d": 0.3, "p": 0.61, "h": 1.0,
+    "H": 0.01, "F_star": 5.0, "source": (1.0, -1.0), "x0": (4.0, -4.0, 0.0),
+    "d0": 1.0, "T": 50.0}
 
 
 @dataclass(frozen=True)

@@ -81,6 +81,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 from dataclasses import dataclass
+from typing import TypedDict, cast
 
 import sympy as sp
 
@@ -248,15 +249,15 @@ def _center_map(rd: Reading) -> tuple:
         raise ValueError("the homological equation has no unique solution in the first "
                          "harmonics")
     sol = sol[0]
-    zeta = tuple(sp.simplify(z.subs(sol)) for z in zeta)
+    zeta_sol = tuple(sp.simplify(z.subs(sol)) for z in zeta)
     res = tuple(sp.simplify(sp.expand_trig(r.subs(sol))) for r in residual)
     # exact rate of zbar = z - zeta(omega0 t, theta) along the loop, in physical time
     u = w0 * U0 + U1
     om = w0 * W0 + W1
-    rate = tuple(sp.simplify(sp.expand(u * v[i] - w0 * sp.diff(zeta[i], tau)
-                                       - sp.diff(zeta[i], _TH) * om)) for i in range(2))
+    rate = tuple(sp.simplify(sp.expand(u * v[i] - w0 * sp.diff(zeta_sol[i], tau)
+                                       - sp.diff(zeta_sol[i], _TH) * om)) for i in range(2))
     omega_free = all(sp.diff(r, w0) == 0 for r in rate)
-    return (("zeta", zeta), ("center_rate", rate), ("residual", res),
+    return (("zeta", zeta_sol), ("center_rate", rate), ("residual", res),
             ("omega0_free", omega_free),
             ("coefficients", {str(k): v for k, v in sol.items()}))
 
@@ -269,7 +270,19 @@ def psi_rate(reading: Reading | None = None) -> sp.Expr:
     return W0p - 1
 
 
-def psi_moments(n_max: int, beta_expr: sp.Expr = beta) -> dict[str, object]:
+class PsiMoments(TypedDict):
+    """What :func:`psi_moments` returns (keys as documented there)."""
+
+    moments: dict[int, sp.Expr]
+    root: sp.Expr
+    period: sp.Expr
+    nu: sp.Expr
+    root_modulus_sq: sp.Expr
+    denominator: sp.Expr
+    nu_of_beta: sp.Expr
+
+
+def psi_moments(n_max: int, beta_expr: sp.Expr = beta) -> PsiMoments:
     """Closed-form time averages <exp(i n psi)> over one period of dpsi/dtau = beta sin psi - 1.
 
     With y = exp(i psi) the period integral of ``f(psi)/|psi'|`` is a contour
@@ -328,12 +341,15 @@ def psi_moments(n_max: int, beta_expr: sp.Expr = beta) -> dict[str, object]:
         moments[-n] = sp.conjugate(m).subs(sp.conjugate(b), b)
     mod2 = sp.simplify(sp.expand(r * sp.conjugate(r)).subs(sp.conjugate(b), b)
                        .subs(b**2, 1 - nu**2))
-    out = {"moments": moments, "root": r, "period": period, "nu": sp.simplify(2 * sp.pi / period),
-           "root_modulus_sq": mod2, "denominator": den, "nu_of_beta": nu_of_b}
+    out: PsiMoments = {"moments": moments, "root": r, "period": period,
+                       "nu": sp.simplify(2 * sp.pi / period), "root_modulus_sq": mod2,
+                       "denominator": den, "nu_of_beta": nu_of_b}
     if beta_expr is not beta:
-        out = {k: (v.subs(b, beta_expr) if isinstance(v, sp.Basic) else
-                   {n: x.subs(b, beta_expr) for n, x in v.items()} if isinstance(v, dict) else v)
-               for k, v in out.items()}
+        # the same keys, each value substituted: still a PsiMoments
+        out = cast(PsiMoments, {
+            k: (v.subs(b, beta_expr) if isinstance(v, sp.Basic) else
+                {n: x.subs(b, beta_expr) for n, x in v.items()} if isinstance(v, dict) else v)
+            for k, v in out.items()})
     return out
 
 
@@ -458,8 +474,7 @@ def _unlocked_model(fld: Field, rd: Reading, deg: int) -> UnlockedModel:
     b_expr = sp.simplify(W0p / sp.sin(psi))
     if b_expr.has(psi):
         raise ValueError(f"W0(psi) is not proportional to sin(psi): {W0p}")
-    cm = _center_map(rd)
-    cm = dict(cm)
+    cm = dict(_center_map(rd))
     if not cm["omega0_free"]:
         raise ValueError("the center rate keeps an omega0-sized term: derivation error")
     zeta = cm["zeta"]
@@ -549,7 +564,17 @@ def _w0_mean(L: dict, *, mom: dict) -> sp.Expr:
 # --------------------------------------------------------------------------------------
 
 
-def harmonic_split(loop: ClosedLoop) -> dict[str, object]:
+class HarmonicSplit(TypedDict):
+    """What :func:`harmonic_split` returns (keys as documented there)."""
+
+    f0: sp.Matrix
+    fc: sp.Matrix
+    fs: sp.Matrix
+    exact: bool
+    harmonics: list[int]
+
+
+def harmonic_split(loop: ClosedLoop) -> HarmonicSplit:
     """Split an ESC loop's right-hand side into ``f0 + f_c cos(omega0 t) + f_s sin(omega0 t)``.
 
     Parameters

@@ -274,14 +274,24 @@ def report_section(ctx):
 
 def _map_blocks(vm, ctx, R) -> list:
     """The validity map: its figure and, per model and k2 a, the fitted order along omega0."""
-    from sourceseek.report.document import Code, Figure, Heading, Math, Num, Para, Table, joined
+    from sourceseek.report.document import (
+        Code,
+        Figure,
+        Heading,
+        Inline,
+        Math,
+        Num,
+        Para,
+        Table,
+        joined,
+    )
     from sourceseek.report.plots import averaging_map_figure
 
     R["map"] = {**vm.to_dict(), "n_cells": len(vm.k2a) * len(vm.omega0)}
     save_figure(averaging_map_figure(vm), ctx.figures_dir, "averaging_map")
-    rows = []
+    rows: list[list[Inline | list[Inline]]] = []
     for i, x in enumerate(vm.k2a):
-        row = [Num(f"averaging.map.k2a[{i}]", x, ".3g")]
+        row: list[Inline | list[Inline]] = [Num(f"averaging.map.k2a[{i}]", x, ".3g")]
         for m in vm.models:
             o = vm.orders[m][i]
             if not vm.applies[m][i]:
@@ -292,6 +302,19 @@ def _map_blocks(vm, ctx, R) -> list:
                 row.append([Num(f"averaging.map.orders.{m}[{i}].order", o["order"], ".3g"),
                             f" ({o['word']})"])
         rows.append(row)
+    cost: list[Inline] = [
+        "Cost: ", Num("averaging.map.wall_time_s", vm.wall_time_s, ".3g", "s"),
+        " for the ", Num("averaging.map.n_cells", len(vm.k2a) * len(vm.omega0), "d"),
+        " cells" + (": each model derived and compiled once, the full loops of each "
+                    "column of cells (one member per row) integrated as one batch of "
+                    "the compiled DOP853 (" if vm.batching.get("batched") else
+                    ", every integration alone on CVODES.")]
+    cost_batches: list[Inline] = (
+        [Num("averaging.map.batching.batches", vm.batching["batches"], "d"),
+         " batches, ", Num("averaging.map.batching.members", vm.batching["members"], "d"),
+         " members), the models' own integrations one at a time (",
+         Num("averaging.map.batching.misses", vm.batching["misses"], "d"), ")."]
+        if vm.batching.get("batched") else [])
     return [
         Heading("A map of validity", 2),
         Para(["Each averaged model's error over ", Math(r"k_2 a"), " in {",
@@ -308,17 +331,7 @@ def _map_blocks(vm, ctx, R) -> list:
               "verdict (a verdict needs a monotone tail; otherwise it is undetermined). "
               "The same map: ", Code("sourceseek averaging --map --json"), " (",
               Code("--reading washout_init=steady"), ")."]),
-        Para(["Cost: ", Num("averaging.map.wall_time_s", vm.wall_time_s, ".3g", "s"),
-              " for the ", Num("averaging.map.n_cells", len(vm.k2a) * len(vm.omega0), "d"),
-              " cells" + (": each model derived and compiled once, the full loops of each "
-                          "column of cells (one member per row) integrated as one batch of "
-                          "the compiled DOP853 (" if vm.batching.get("batched") else
-                          ", every integration alone on CVODES.")]
-             + ([Num("averaging.map.batching.batches", vm.batching["batches"], "d"),
-                 " batches, ", Num("averaging.map.batching.members", vm.batching["members"], "d"),
-                 " members), the models' own integrations one at a time (",
-                 Num("averaging.map.batching.misses", vm.batching["misses"], "d"), ")."]
-                if vm.batching.get("batched") else [])),
+        Para(cost + cost_batches),
         Table(["k2 a", *vm.models], rows),
         Figure("figures/averaging_map", [
             "Validity map: the base-10 logarithm of each model's averaging error over the "
@@ -328,23 +341,25 @@ def _map_blocks(vm, ctx, R) -> list:
 
 def _field_blocks(fo, R) -> list:
     """Every averaged model on each of the paper's fields: error at the top, tail order."""
-    from sourceseek.report.document import Code, Heading, Math, Num, Para, Table, joined
+    from sourceseek.report.document import Code, Heading, Inline, Math, Num, Para, Table, joined
 
     R["fields"] = fo.to_dict()
     base = "averaging.fields"
-    rows = []
+    rows: list[list[Inline | list[Inline]]] = []
     for i, r in enumerate(fo.rows):
         k = f"{base}.rows[{i}]"
         if not r["applies"] and r["error_top"] is None:
             rows.append([Code(r["field"]), Code(r["model"]), "no", "", "", "", ""])
             continue
-        top = ("failed" if r["error_top"] is None else
-               [Num(f"{k}.error_top", r["error_top"], ".3g", "m"), " at ",
-                Num(f"{k}.omega0_top", r["omega0_top"], "g")])
-        order = "n/a" if r["order"] is None else Num(f"{k}.order", r["order"], ".3g")
-        ci = ("n/a" if r["ci"] is None else
-              ["[", Num(f"{k}.ci[0]", r["ci"][0], ".3g"), ", ",
-               Num(f"{k}.ci[1]", r["ci"][1], ".3g"), "]"])
+        top: Inline | list[Inline] = (
+            "failed" if r["error_top"] is None else
+            [Num(f"{k}.error_top", r["error_top"], ".3g", "m"), " at ",
+             Num(f"{k}.omega0_top", r["omega0_top"], "g")])
+        order: Inline = "n/a" if r["order"] is None else Num(f"{k}.order", r["order"], ".3g")
+        ci: Inline | list[Inline] = (
+            "n/a" if r["ci"] is None else
+            ["[", Num(f"{k}.ci[0]", r["ci"][0], ".3g"), ", ",
+             Num(f"{k}.ci[1]", r["ci"][1], ".3g"), "]"])
         rows.append([Code(r["field"]), Code(r["model"]), "yes" if r["applies"] else "no",
                      top, order, ci, r["word"]])
     blocks = [

@@ -22,6 +22,7 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 
@@ -31,9 +32,20 @@ from sourceseek.report.sections import script_arguments
 REPORT_SECTION = {"id": "basins", "title": "Basins of attraction", "order": 47}
 #: The paper's escape (Sec. V, omega0 = 10, washout at rest) and a start that converges.
 PAPER_ICS = ((-7.0, 6.0, 90.0), (-1.0, 1.0, 90.0))
-FULL = {"omega0": (5.0, 10.0, 20.0, 40.0), "resolution": 41,
+
+
+class _Config(TypedDict):
+    """One variant of the study (:data:`FULL`, :data:`QUICK`)."""
+
+    omega0: tuple[float, ...]  # dither frequencies [rad/s], one map each
+    resolution: int  # grid points per axis
+    vary: tuple[str, ...]  # reading keys mapped with both values
+    distance: tuple[float, float]  # distance range [m]
+
+
+FULL: _Config = {"omega0": (5.0, 10.0, 20.0, 40.0), "resolution": 41,
         "vary": ("washout_init", "dither_amplitude"), "distance": (0.5, 30.0)}
-QUICK = {"omega0": (10.0,), "resolution": 13, "vary": ("washout_init",),
+QUICK: _Config = {"omega0": (10.0,), "resolution": 13, "vary": ("washout_init",),
          "distance": (0.5, 12.0)}
 _COLORS = {0: "#4daf4a", 1: "#e41a1c", 2: "#bdbdbd"}
 
@@ -101,12 +113,23 @@ def _map_axes(ax, m, res, cert_radius=None, title=None):
             if abs(((bearing - m.bearing_deg + 180.0) % 360.0) - 180.0) < 1e-6:
                 ax.plot([rel], [d], marker="*", color="k", ms=10, mfc="w",
                         label=f"({mem.ics[k, 0]:g}, {mem.ics[k, 1]:g}, "
-                              f"{mem.ics[k, 2]:g}$^\\circ$)")
+                              f"{mem.ics[k, 2]:g}\u00b0)")
     ax.set_xlim(he[0], he[-1])
     ax.set_ylim(de[0], de[-1])
-    ax.set_xlabel("heading relative to the source [$^\\circ$]")
-    ax.set_ylabel("distance to the source [m]")
-    ax.set_title(title or _tex_label(m), fontsize=8)
+    ax.set_xlabel("heading to the source [\u00b0]", fontsize=8)
+    ax.set_ylabel("distance [m]", fontsize=8)
+    ax.tick_params(labelsize=8)
+    ax.set_title(title or _fig_label(m), fontsize=8)
+
+
+def _fig_label(m) -> str:
+    """A map's label in a figure: plain glyphs (no math scripts: they would print small)."""
+    if m.omega0 is None:
+        return f"{m.law} law"
+    wi = m.reading.get("washout_init") if m.eta0_fraction is None else \
+        f"\u03b7(0) = {m.eta0_fraction:g} J(z(0))"
+    dither = "a\u03c9\u2080" if m.reading.get("dither_amplitude") == "a_omega0" else "a"
+    return f"\u03c9\u2080 = {m.omega0:g} rad/s, {wi}, {dither}"
 
 
 def _tex_label(m) -> str:
@@ -132,10 +155,10 @@ def basins_figure(res, *, maps=None):
     ms = list(res.maps if maps is None else maps)
     whole = False
     n = len(ms)
-    cols = min(4, n)
+    cols = min(2, n)  # the report prints it about 5.2 in wide: two maps a row
     rows = int(math.ceil(n / cols))
-    height = 3.0 * rows + 1.0
-    fig = Figure(figsize=(max(3.3 * cols, 5.0), height))
+    height = 2.4 * rows + 0.9
+    fig = Figure(figsize=(5.2, height))
     axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
     for ax, m in zip(axes, ms, strict=False):
         cert = res.certificates.get(f"{m.omega0:g}") if m.omega0 is not None else None
@@ -155,11 +178,11 @@ def basins_figure(res, *, maps=None):
     labels += ["converged", "escaped", "undecided"]
     if whole:
         handles.append(Patch(facecolor="none", edgecolor="b", hatch="//"))
-        labels.append("averaged model ($a\\omega_0$): basin = plane")
-    ncol = max(2, min(len(labels), 2 * cols - 1))
+        labels.append("averaged model: basin = plane")
+    ncol = 2
     leg_rows = int(math.ceil(len(labels) / ncol))
-    fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=7)
-    fig.tight_layout(rect=(0, min(0.5, (0.2 * leg_rows + 0.1) / height), 1, 1))
+    fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, min(0.5, (0.17 * leg_rows + 0.05) / height), 1, 1))
     return fig
 
 
@@ -167,23 +190,31 @@ def fractions_figure(res):
     """Fraction converged against distance (per map) and against omega0 (per reading)."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(9, 3.4))
+    fig = Figure(figsize=(5.2, 3.6))  # the report prints it about 5.2 in wide
     ax1, ax2 = fig.subplots(1, 2)
     groups: dict[str, list] = {}
     for m in res.maps:
-        ax1.plot(m.distances, m.fraction_by_distance(), lw=1, label=_tex_label(m))
-        key = _tex_label(m).split(", ", 1)[-1]
+        ax1.plot(m.distances, m.fraction_by_distance(), lw=1, label=_fig_label(m))
+        key = _fig_label(m).split(", ", 1)[-1]
         groups.setdefault(key, []).append((m.omega0, m.fraction_converged))
-    ax1.set_xlabel("distance to the source [m]")
-    ax1.set_ylabel("fraction converged over headings")
-    ax1.legend(fontsize=5)
+    ax1.set_xlabel("distance [m]", fontsize=8)
+    ax1.set_ylabel("fraction converged", fontsize=8)
     for key, pts in groups.items():
         pts = sorted(pts)
-        ax2.semilogx([p[0] for p in pts], [p[1] for p in pts], "o-", label=key)
-    ax2.set_xlabel("$\\omega_0$ [rad/s]")
-    ax2.set_ylabel("fraction of the map converged")
-    ax2.legend(fontsize=6)
-    fig.tight_layout()
+        ax2.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=key)
+    ax2.set_xscale("log")
+    omegas = sorted({p[0] for pts in groups.values() for p in pts})
+    ax2.set_xticks(omegas, [f"{w:g}" for w in omegas])  # plain labels: no small exponents
+    ax2.minorticks_off()
+    ax2.set_xlabel("\u03c9\u2080 [rad/s]", fontsize=8)
+    ax2.set_ylabel("fraction of the map", fontsize=8)
+    for ax in (ax1, ax2):
+        ax.tick_params(labelsize=8)
+    h1, l1 = ax1.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    fig.legend(h1 + h2, l1 + l2, loc="lower center", ncol=1, fontsize=8, frameon=False)
+    rows = len(l1) + len(l2)
+    fig.tight_layout(rect=(0, min(0.6, (0.17 * rows + 0.05) / 3.6), 1, 1))
     return fig
 
 
@@ -385,13 +416,13 @@ def report_section(ctx):
 
 def _edge_scaling(esc, R, Para, Math, Num) -> list:
     """Fit d_e ~ omega0^p to the median edge of the escaped region, per reading (computed)."""
-    groups: dict[tuple, list] = {}
+    groups: dict[tuple[str, str], list[tuple[float, float]]] = {}
     for m in esc.maps:
         b = [0.5 * (x["d_not_escaped"] + x["d_escaped"]) for x in m.boundary
              if x["status"] == "resolved"]
         if b and m.omega0 is not None:
-            key = (m.reading["washout_init"], m.reading["dither_amplitude"])
-            groups.setdefault(key, []).append((m.omega0, float(np.median(b))))
+            group = (m.reading["washout_init"], m.reading["dither_amplitude"])
+            groups.setdefault(group, []).append((m.omega0, float(np.median(b))))
     out = []
     R["edge_scaling"] = []
     for (wi, da), pts in sorted(groups.items()):
@@ -413,6 +444,17 @@ def _edge_scaling(esc, R, Para, Math, Num) -> list:
             Num(f"{key}.n", len(pts), "d"), " frequencies where the map shows the edge, gives ",
             Math("p"), " = ", Num(f"{key}.exponent", slope, ".3g"), "."]))
     return out
+
+
+class _DitherDiff(TypedDict):
+    """Grid starts whose escape differs between the two dither readings (one pair of maps)."""
+
+    omega0: float | None
+    washout_init: str
+    differ: int
+    escaped_a_omega0: int
+    escaped_a: int
+    starts: int
 
 
 def _certificate_claims(esc, R, Para, Math, Num) -> list:
@@ -460,11 +502,12 @@ def _certificate_claims(esc, R, Para, Math, Num) -> list:
                         if all(b[1] > a[1] for a, b in zip(edge[:-1], edge[1:], strict=True))
                         else []), "; the averaged model assumes it small."]))
     # the escaped set under the two dither readings (same omega0, washout)
-    pairs = {}
+    # (omega0, washout_init, eta0_fraction) -> dither_amplitude -> map index
+    pairs: dict[tuple[float | None, str, float | None], dict[str, int]] = {}
     for i, m in enumerate(esc.maps):
         pairs.setdefault((m.omega0, m.reading["washout_init"], m.eta0_fraction), {})[
             m.reading["dither_amplitude"]] = i
-    diffs = []
+    diffs: list[_DitherDiff] = []
     for key, d in sorted(pairs.items(), key=lambda kv: str(kv[0])):
         if len(d) == 2 and esc.maps[d["a"]].grid.outcome.shape == \
                 esc.maps[d["a_omega0"]].grid.outcome.shape:
