@@ -27,6 +27,7 @@ from sourceseek.report.document import (
     Code,
     Heading,
     Inline,
+    Math,
     Num,
     Para,
     Ref,
@@ -153,7 +154,7 @@ def _drive(r: Results, put) -> Finding | None:
          " and fails from ", Num("drive.findings.smallest_failed", f["smallest_failed"], "g",
                                  "rad/s"),
          ": the wheel-speed demand grows with the dither frequency, and the trend in "
-         "the settling time reverses (Kendall's tau ",
+         "the settling time reverses (Kendall's ", Math(r"\tau"), " = ",
          Num("drive.findings.kendall_tau_ideal", f["kendall_tau_ideal"], ".2g"),
          " without the drive, ", Num("drive.findings.kendall_tau_drive", f["kendall_tau_drive"],
                                      ".2g"), " through it)."], "drive", "sourceseek drive")
