@@ -38,6 +38,10 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
+# the baseline's right-hand side, typed as a user would and checked against the generated one:
+# one copy, in the integrator benchmark beside this file (run as a script, its folder is on
+# sys.path)
+from bench_integrators import check_user_rhs, user_rhs
 from sourceseek.numeric import integrators
 from sourceseek.studies import basins as B
 from sourceseek.studies.setup import resolve_setup
@@ -45,37 +49,6 @@ from sourceseek.studies.setup import resolve_setup
 SEED = 20261218
 OMEGA0 = 10.0
 T = 50.0
-
-
-def user_rhs(a, h, C1, C2, w, k1, k2):
-    """The ESC closed loop as a user would type it (Sec. III.B, eq. ESC_control_laws)."""
-
-    def rhs(t, x):
-        z1, z2, th, eta = x
-        J = -z1 * z1 - z2 * z2
-        D = J - eta
-        s, c = math.sin(w * t), math.cos(w * t)
-        g1 = C1 * D * s + a * w * c
-        g2 = -C2 * D * c + a * w * s
-        ct, st = math.cos(th), math.sin(th)
-        u = k1 * (ct * g1 + st * g2)
-        om = -k2 * (-ct * g2 + st * g1)
-        return [u * ct, u * st, om, h * (J - eta)]
-
-    return rhs
-
-
-def check_user_rhs(compiled, p, rhs) -> float:
-    """Largest relative difference between the user's and the generated f at seeded points."""
-    rng = np.random.default_rng(SEED)
-    worst = 0.0
-    for _ in range(64):
-        x = rng.uniform(-5, 5, 4)
-        t = float(rng.uniform(0, 10))
-        f = np.asarray(compiled.f(t, x, p)).ravel()
-        g = np.asarray(rhs(t, x))
-        worst = max(worst, float(np.max(np.abs(f - g) / (1 + np.abs(f)))))
-    return worst
 
 
 class _Away:

@@ -21,7 +21,7 @@ Domain: dither_amplitude = a; the Lyapunov steps for the isotropic quadratic map
 a, k1, k2, C, c1 > 0, on the slow manifold of the washout (Delta = O(1/omega0)
 after a transient of a few 1/h); practical statement on the measured horizon.
 
-Run standalone: ``python proofs/dither_a.py [--json]`` (lead: add an entry point).
+Run standalone: ``python proofs/dither_a.py [--json]``.
 
 References
 ----------

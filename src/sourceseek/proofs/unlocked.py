@@ -18,7 +18,7 @@ Domain: dither_amplitude = a_omega0, 0 < k2 a < 1, a, k1, C_z1, C_z2, c1, c2 > 0
 non-resonant nu, omega0 nu >> 1; the practical statement holds on the measured
 horizon only (finite-time averaging).
 
-Run standalone: ``python proofs/unlocked.py [--json]`` (lead: add an entry point).
+Run standalone: ``python proofs/unlocked.py [--json]``.
 
 References
 ----------

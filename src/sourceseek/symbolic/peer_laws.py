@@ -232,6 +232,33 @@ def _eta0(J: sp.Expr, rd: Reading) -> sp.Expr:
     return sp.Integer(0) if rd.washout_init == "rest" else J0
 
 
+def _unicycle_loop(name: str, make_law, fld: Field | None, reading: Reading | None,
+                   gains: tuple, labels: tuple[str, ...], *,
+                   extra_state: tuple | None = None) -> ClosedLoop:
+    """A peer law closed around the unicycle [1] eq:unicycle_model, with the washout state.
+
+    `make_law(J)` gives the law's ``u``, ``omega``, ``xi`` and ``eta_dot``; `gains` are the
+    law's own parameters after ``(c_demod, a, h, w_dither)``; `extra_state` is
+    ``(symbol, key of its rate in the law, initial value)`` for a law with one more state.
+    """
+    rd = (reading or Reading()).resolved("esc")
+    J, fparams = _potential(fld)
+    law = make_law(J)
+    f = unicycle(law["u"], law["omega"], S.theta)
+    states: tuple = (S.z1, S.z2, S.theta, S.eta)
+    rhs: tuple = (*f, law["eta_dot"])
+    init: tuple = (Z10, Z20, THETA0, _eta0(J, rd))
+    signals = {"u": law["u"], "omega": law["omega"], "J": J, "xi": law["xi"]}
+    if extra_state is not None:
+        sym, rate, value = extra_state
+        states, rhs, init = (*states, sym), (*rhs, law[rate]), (*init, value)
+        signals["d"] = sym
+    return ClosedLoop(
+        name=name, law=name, states=states, rhs=rhs, time=S.t,
+        parameters=(c_demod, S.a, S.h, w_dither, *gains, *fparams), field=fld, reading=rd,
+        signals=signals, initial_state=init, labels=("eq:unicycle_model", *labels))
+
+
 def zhang2007_closed_loop(fld: Field | None = None,
                           reading: Reading | None = None) -> ClosedLoop:
     """The closed loop of :func:`zhang2007_law`, states ``(z1, z2, theta, eta)``.
@@ -248,19 +275,8 @@ def zhang2007_closed_loop(fld: Field | None = None,
     ClosedLoop
         Parameters ``(c_demod, a, h, w_dither, Omega_c, field params...)``.
     """
-    rd = (reading or Reading()).resolved("esc")
-    J, fparams = _potential(fld)
-    law = zhang2007_law(J)
-    # [1] eq:unicycle_model with [2]'s inputs
-    f = unicycle(law["u"], law["omega"], S.theta)
-    return ClosedLoop(
-        name="zhang2007", law="zhang2007", states=(S.z1, S.z2, S.theta, S.eta),
-        rhs=(*f, law["eta_dot"]), time=S.t,
-        parameters=(c_demod, S.a, S.h, w_dither, Omega_c, *fparams), field=fld, reading=rd,
-        signals={"u": law["u"], "omega": law["omega"], "J": J, "xi": law["xi"]},
-        initial_state=(Z10, Z20, THETA0, _eta0(J, rd)),
-        labels=("eq:unicycle_model", "[2] forward-velocity tuning",
-                "[4] eq:gradient_seeker_control_law"))
+    return _unicycle_loop("zhang2007", zhang2007_law, fld, reading, (Omega_c,),
+                          ("[2] forward-velocity tuning", "[4] eq:gradient_seeker_control_law"))
 
 
 def cochran2009_closed_loop(fld: Field | None = None,
@@ -281,17 +297,8 @@ def cochran2009_closed_loop(fld: Field | None = None,
     ClosedLoop
         Parameters ``(c_demod, a, h, w_dither, V_c, field params...)``.
     """
-    rd = (reading or Reading()).resolved("esc")
-    J, fparams = _potential(fld)
-    law = cochran2009_law(J)
-    f = unicycle(law["u"], law["omega"], S.theta)
-    return ClosedLoop(
-        name="cochran2009", law="cochran2009", states=(S.z1, S.z2, S.theta, S.eta),
-        rhs=(*f, law["eta_dot"]), time=S.t,
-        parameters=(c_demod, S.a, S.h, w_dither, V_c, *fparams), field=fld, reading=rd,
-        signals={"u": law["u"], "omega": law["omega"], "J": J, "xi": law["xi"]},
-        initial_state=(Z10, Z20, THETA0, _eta0(J, rd)),
-        labels=("eq:unicycle_model", "[3] angular-velocity tuning (as the issue states it)"))
+    return _unicycle_loop("cochran2009", cochran2009_law, fld, reading, (V_c,),
+                          ("[3] angular-velocity tuning (as the issue states it)",))
 
 
 def newton2023_closed_loop(fld: Field | None = None,
@@ -311,18 +318,9 @@ def newton2023_closed_loop(fld: Field | None = None,
         States ``(z1, z2, theta, eta, d_hess)``; parameters ``(c_demod, a, h, w_dither,
         Omega_c, omega_r, d_0, field params...)``.
     """
-    rd = (reading or Reading()).resolved("esc")
-    J, fparams = _potential(fld)
-    law = newton2023_law(J)
-    f = unicycle(law["u"], law["omega"], S.theta)
-    return ClosedLoop(
-        name="newton2023", law="newton2023", states=(S.z1, S.z2, S.theta, S.eta, d_hess),
-        rhs=(*f, law["eta_dot"], law["d_dot"]), time=S.t,
-        parameters=(c_demod, S.a, S.h, w_dither, Omega_c, omega_r, d_0, *fparams), field=fld,
-        reading=rd,
-        signals={"u": law["u"], "omega": law["omega"], "J": J, "xi": law["xi"], "d": d_hess},
-        initial_state=(Z10, Z20, THETA0, _eta0(J, rd), d_0),
-        labels=("eq:unicycle_model", "[4] eq:newton_seeker_control_law", "[4] eq:newton_seeker"))
+    return _unicycle_loop("newton2023", newton2023_law, fld, reading, (Omega_c, omega_r, d_0),
+                          ("[4] eq:newton_seeker_control_law", "[4] eq:newton_seeker"),
+                          extra_state=(d_hess, "d_dot", d_0))
 
 
 #: The peer laws, with where each equation comes from.
