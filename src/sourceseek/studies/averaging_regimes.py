@@ -297,6 +297,15 @@ def dither_a_horizons(T: float, omegas: Sequence[float]) -> list[float]:
     return [T * w / wmin for w in omegas]
 
 
+def _sweep_inputs(T, omega0) -> tuple[float, list[float]]:
+    """The horizon and the dither frequencies of a sweep, checked (each positive, one at least)."""
+    T = check_positive("T (horizon)", T)
+    omegas = [check_positive("omega0", w) for w in omega0]
+    if not omegas:
+        raise ParameterError("at least one omega0 is needed")
+    return T, omegas
+
+
 def unlocked_error(field="quadratic", ic=(-7.0, 6.0, 90.0), *, omega0=DEFAULT_OMEGA0,
                    T=30.0, params=None, set_values=None, reading=None,
                    rtol: float = 1e-9, atol: float = 1e-11,
@@ -333,10 +342,7 @@ def unlocked_error(field="quadratic", ic=(-7.0, 6.0, 90.0), *, omega0=DEFAULT_OM
     """
     start = time.perf_counter()
     run = Runner() if runner is None else runner
-    T = check_positive("T (horizon)", T)
-    omegas = [check_positive("omega0", w) for w in omega0]
-    if not omegas:
-        raise ParameterError("at least one omega0 is needed")
+    T, omegas = _sweep_inputs(T, omega0)
     rd0 = _reading(reading, Reading())
     check_work(f"{len(omegas)} omega0 up to {max(omegas):g} rad/s over {T:g} s",
                steps=2 * sum(T * w / (2 * math.pi) * 8 + _grid(T, w)[2] for w in omegas),
@@ -527,10 +533,7 @@ def dither_a_error(field="quadratic", ic=(-7.0, 6.0, 90.0), *, omega0=DEFAULT_OM
     """
     start = time.perf_counter()
     run = Runner() if runner is None else runner
-    T = check_positive("T (horizon)", T)
-    omegas = [check_positive("omega0", w) for w in omega0]
-    if not omegas:
-        raise ParameterError("at least one omega0 is needed")
+    T, omegas = _sweep_inputs(T, omega0)
     wmin = min(omegas)
     horizons = dither_a_horizons(T, omegas)
     rd0 = _reading(reading, Reading(dither_amplitude="a"))
