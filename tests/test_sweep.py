@@ -143,3 +143,20 @@ def test_stop_radius_travels_to_the_cluster(members):
         other = remote.failures[i]
         assert (err.cause, err.time, err.state) == (other.cause, other.time, other.state)
     assert remote.solver["stop"] == local.solver["stop"]
+
+
+def test_local_sweep_with_a_stop_is_integrate_batch_with_it(members):
+    from sourceseek.numeric.simulate import integrate_batch
+
+    setup, ics, params = members
+    kw = dict(samples=51, stop_radius=50.0, stop_center=(0.0, 0.0), error_estimate=True)
+    a = sweep(setup.compiled, ics, params, 5.0, **kw)
+    b = integrate_batch(setup.compiled, ics, params, 5.0, threads=1, **kw)
+    assert any(e.cause == "escaped" for e in a.failures.values())
+    assert np.array_equal(a.x, b.x, equal_nan=True)
+    assert np.array_equal(a.error_estimate, b.error_estimate, equal_nan=True)
+    for key in ("n_steps", "n_rhs", "n_rejected"):
+        assert np.array_equal(a.solver[key], b.solver[key]), key
+    assert {i: (e.cause, e.time, str(e)) for i, e in a.failures.items()} == \
+        {i: (e.cause, e.time, str(e)) for i, e in b.failures.items()}
+    assert a.solver["stop"] == b.solver["stop"]

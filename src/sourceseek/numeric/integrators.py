@@ -509,7 +509,8 @@ def check_stop_disk(radius: float | None,
     """A stop disk ``(R, (c1, c2))`` checked, or None when `radius` is None.
 
     The one check of the option ``stop_radius``/``stop_center`` of
-    :meth:`StepperKernel.run` and :func:`sourceseek.numeric.sweep.sweep`.
+    :meth:`StepperKernel.run`, :func:`sourceseek.numeric.simulate.integrate_batch`
+    and :func:`sourceseek.numeric.sweep.sweep`.
 
     Raises
     ------

@@ -34,6 +34,10 @@ crossing a singularity of the field) raises
 partial trajectory is never returned as if it were whole. In a batch the failed
 members are reported (:attr:`Batch.failures`) and the others kept.
 
+A batch may also be given a stop disk (:func:`integrate_batch`, ``stop_radius``,
+``stop_center``): the compiled DOP853 stops each member at the first point beyond
+it, with the status ``escaped``; the members that stay inside are unchanged.
+
 References
 ----------
 .. [1] T. Li, B. Jayawardhana, A. M. Kamat, A. G. P. Kottapalli, "Source Seeking
@@ -577,8 +581,15 @@ _NO_COMPILER = ("no C compiler found (install gcc or set $CC): the {m} method ru
 
 
 def _fast(compiled, X0: np.ndarray, P: np.ndarray, tgrid: np.ndarray, method: str, rtol: float,
-          atol: float, max_steps: int, error_estimate: bool, threads: int | None) -> dict:
-    """Integrate B members on the integrator core; a dict of arrays (see _kernel_dict)."""
+          atol: float, max_steps: int, error_estimate: bool, threads: int | None,
+          stop: integrators.StopDisk | None = None) -> dict:
+    """Integrate B members on the integrator core; a dict of arrays (see :func:`run_kernel`).
+
+    `stop` (a checked stop disk, see :func:`integrate_batch`) is honoured by the compiled
+    DOP853 only: with another method, or without a C compiler, it raises ParameterError.
+    """
+    if stop is not None:
+        _check_stop_method(method)
     if method == "rk4-fixed":
         return _rk4_fixed(compiled, X0, P, tgrid, rtol, atol, max_steps, error_estimate,
                           threads)
@@ -586,53 +597,110 @@ def _fast(compiled, X0: np.ndarray, P: np.ndarray, tgrid: np.ndarray, method: st
         return _rk4(compiled, X0, P, tgrid, rtol, atol, error_estimate, threads)
     kernel = integrators.kernel_for(compiled)
     if kernel is None:
+        if stop is not None:
+            raise ParameterError("a stop radius needs the compiled DOP853 (no C compiler found: "
+                                 "install gcc or set $CC)")
         msg = _NO_COMPILER.format(m="dop853", how="as interpreted CVODES")
         _warnings.warn(msg, CompilerWarning, stacklevel=3)
-        out = _cvodes_members(compiled, X0, P, tgrid, rtol, atol, max_steps, error_estimate)
-        out["warnings"].append(msg)
-        return out
-    f = ERROR_ESTIMATE_FACTOR
+        interpreted = _cvodes_members(compiled, X0, P, tgrid, rtol, atol, max_steps,
+                                      error_estimate)
+        interpreted["warnings"].append(msg)
+        return interpreted
     start = _time.perf_counter()
-    nthreads = threads or integrators.default_threads()
-    ref_idx = np.arange(X0.shape[0])
+    out: dict[str, Any] = dict(run_kernel(
+        kernel, X0, P, tgrid, rtol, atol, max_steps, error_estimate,
+        threads=threads or integrators.default_threads(), angle_states=compiled.angle_states,
+        stop=stop))
+    wall = _time.perf_counter() - start
+    out["warnings"] = []
+    out["solver"] = {"method": "dop853", "rtol": rtol, "atol": atol, "wall_time_s": wall,
+                     "compiled": "built" if kernel.built else "cached",
+                     "trig_mode": kernel.spec.trig_mode}
+    if error_estimate:
+        out["solver"]["error_reference"] = f"dop853 with rtol, atol / {ERROR_ESTIMATE_FACTOR:g}"
+    return out
+
+
+def _check_stop_method(method: str) -> None:
+    """Refuse a stop disk with a method that cannot honour it (all but dop853)."""
+    if method != "dop853":
+        raise ParameterError(f"a stop radius needs method='dop853' (the compiled kernel), not "
+                             f"{method!r}")
+
+
+def run_kernel(kernel: integrators.StepperKernel, X0: np.ndarray, P: np.ndarray,
+               tgrid: np.ndarray, rtol: float, atol: float, max_steps: int,
+               error_estimate: bool, *, threads: int, angle_states: Sequence[int],
+               stop: integrators.StopDisk | None = None) -> dict[str, np.ndarray]:
+    """Integrate B members on a loaded DOP853 kernel, with their error estimates.
+
+    The one batch run of the compiled kernel: :func:`integrate`, :func:`integrate_batch`
+    and each Dask task of :func:`sourceseek.numeric.sweep.sweep` go through it.
+
+    Parameters
+    ----------
+    kernel : StepperKernel
+        From :func:`sourceseek.numeric.integrators.kernel_for` or ``load_kernel``.
+    X0 : numpy.ndarray
+        Initial states, shape (B, n).
+    P : numpy.ndarray
+        Parameter vectors, shape (B, m).
+    tgrid : numpy.ndarray
+        Sample times [s], shape (N,).
+    rtol, atol : float
+        Tolerances.
+    max_steps : int
+        Maximum accepted steps between two samples.
+    error_estimate : bool
+        Also run a reference at the tolerances divided by :data:`ERROR_ESTIMATE_FACTOR`
+        (without the stop disk) and compare it with each member that ran to T; one member
+        with ``threads > 1`` runs its reference on a second core at the same time.
+    threads : int
+        Threads of the kernel runs.
+    angle_states : sequence of int
+        The angle states (the unit of the error, see :func:`error_in_tolerance_units`).
+    stop : (float, (float, float)), optional
+        A stop disk ``(R [m], (c1, c2) [m])`` checked by
+        :func:`sourceseek.numeric.integrators.check_stop_disk`; default None, no stop.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``x`` (B, N, n); ``status``, ``t_fail`` [s], ``n_steps``, ``n_rhs``, ``n_rejected``
+        (B,); ``x_fail`` (B, n); ``error_estimate`` (in units of the tolerance) and
+        ``error_position`` [m], (B,), NaN where not estimated.
+    """
+    f = ERROR_ESTIMATE_FACTOR
+    run_kw = {"stop_radius": None, "stop_center": None} if stop is None else \
+        {"stop_radius": stop[0], "stop_center": stop[1]}
+    B = X0.shape[0]
+    ref_idx = np.arange(B)
     ref = None
-    if error_estimate and X0.shape[0] == 1 and nthreads > 1:
+    if error_estimate and B == 1 and threads > 1:
         # one member: the reference run on the second core, at the same time
         with ThreadPoolExecutor(max_workers=2) as pool:
             fut = pool.submit(kernel.run, X0, P, tgrid, rtol=rtol / f, atol=atol / f,
                               max_steps=int(max_steps * 10), threads=1)
             res = kernel.run(X0, P, tgrid, rtol=rtol, atol=atol, max_steps=max_steps,
-                             threads=1)
+                             threads=1, **run_kw)
             ref = fut.result()
     else:
         res = kernel.run(X0, P, tgrid, rtol=rtol, atol=atol, max_steps=max_steps,
-                         threads=nthreads)
+                         threads=threads, **run_kw)
         if error_estimate:
             ref_idx = np.flatnonzero(res.ok)
             ref = kernel.run(X0[ref_idx], P[ref_idx], tgrid, rtol=rtol / f, atol=atol / f,
-                             max_steps=int(max_steps * 10), threads=nthreads)
-    wall = _time.perf_counter() - start
-    out = _kernel_dict(res)
-    out["solver"] = {"method": "dop853", "rtol": rtol, "atol": atol, "wall_time_s": wall,
-                     "compiled": "built" if kernel.built else "cached",
-                     "trig_mode": kernel.spec.trig_mode}
-    if error_estimate and ref is not None:
-        B = X0.shape[0]
-        e = np.full(B, np.nan)
-        ep = np.full(B, np.nan)
+                             max_steps=int(max_steps * 10), threads=threads)
+    e = np.full(B, np.nan)
+    ep = np.full(B, np.nan)
+    if ref is not None:
         for j, b in enumerate(ref_idx):
             if res.status[b] == 0 and ref.status[j] == 0:
                 e[b], ep[b] = error_in_tolerance_units(res.x[b], ref.x[j], rtol, atol,
-                                                       compiled.angle_states)
-        out["error_estimate"], out["error_position"] = e, ep
-        out["solver"]["error_reference"] = f"dop853 with rtol, atol / {f:g}"
-    return out
-
-
-def _kernel_dict(res) -> dict[str, Any]:
+                                                       angle_states)
     return {"x": res.x, "status": res.status, "t_fail": res.t_fail, "x_fail": res.x_fail,
             "n_steps": res.n_steps, "n_rhs": res.n_rhs, "n_rejected": res.n_rejected,
-            "warnings": [], "solver": {}}
+            "error_estimate": e, "error_position": ep}
 
 
 _CAUSE_WHY = {
@@ -646,12 +714,15 @@ _CAUSE_WHY = {
 }
 
 
-def _member_error(compiled, out: dict, b: int, x0: np.ndarray) -> IntegrationError:
-    """The IntegrationError of failed member `b` of a fast-path result."""
+def _member_error(compiled, out: Mapping[str, Any], b: int, x0: np.ndarray,
+                  stop: integrators.StopDisk | None = None) -> IntegrationError:
+    """The IntegrationError of failed (or, with `stop`, stopped) member `b` of a result."""
     code = int(out["status"][b])
     if code < 0:  # a failure already described (interpreted fallback)
         return out["errors"][b]
     cause = STATUS.get(code, "solver")
+    if cause == "escaped" and stop is not None:
+        return _escape_error(out, b, stop)
     why = _CAUSE_WHY.get(cause, "the integrator failed")
     t_fail = float(out["t_fail"][b])
     state = np.asarray(out["x_fail"][b], dtype=float)
@@ -663,6 +734,18 @@ def _member_error(compiled, out: dict, b: int, x0: np.ndarray) -> IntegrationErr
         f"integration failed after t = {t_fail:.6g} s: {why}; last valid state at "
         f"t = {t_fail:.6g} s: {np.array2string(state, precision=4)}",
         time=t_fail, state=state, cause=cause)
+
+
+def _escape_error(out: Mapping[str, Any], b: int, stop: integrators.StopDisk) -> IntegrationError:
+    """The IntegrationError (cause ``escaped``) of member `b`, stopped beyond the stop disk."""
+    R, (c1, c2) = stop
+    t = float(out["t_fail"][b])
+    x = np.asarray(out["x_fail"][b], dtype=float)
+    d = math.hypot(x[0] - c1, x[1] - c2)
+    return IntegrationError(
+        f"stopped at t = {t:.6g} s: the distance {d:.6g} m to ({c1:g}, {c2:g}) exceeds the "
+        f"stop radius {R:g} m; state there: {np.array2string(x, precision=4)}",
+        time=t, state=x, cause="escaped")
 
 
 def _cvodes_members(compiled, X0, P, tgrid, rtol, atol, max_steps, error_estimate) -> dict:
@@ -1084,11 +1167,16 @@ def integrate_batch(
     error_estimate: bool = False,
     threads: int | None = None,
     warnings: Sequence[str] = (),
+    stop_radius: float | None = None,
+    stop_center: Sequence[float] | np.ndarray | None = None,
 ) -> Batch:
     """Integrate many initial conditions and/or parameter sets of one closed loop.
 
     In-process, on compiled code, using every core (``threads``); members
     are independent, so the result does not depend on how the batch is split.
+    On request (`stop_radius`, `stop_center`) each member is stopped where it
+    leaves a disk about a point: an escape is cut short instead of integrated
+    to T.
 
     Parameters
     ----------
@@ -1116,26 +1204,65 @@ def integrate_batch(
         Threads (default: the usable cores, ``$SOURCESEEK_THREADS``).
     warnings : sequence of str
         Caveats to carry in the result.
+    stop_radius : float, optional
+        Radius R [m], > 0, of the stop disk about `stop_center`. Each member
+        is stopped at the first point of its solution (its start or an
+        accepted step) whose position (z1, z2) lies farther than R from the
+        centre, with the status 6, ``"escaped"``
+        (:data:`sourceseek.numeric.integrators.STATUS`): a requested stop,
+        not a failure of the solver. Such a member is listed in
+        :attr:`Batch.failures` with cause ``"escaped"`` and the time [s] and
+        state, shape (n,), of the stop (a member that starts beyond R is
+        stopped at t = 0); its samples after that time are NaN, those up to it
+        are those of the run without the disk. The test only reads the state:
+        the steps up to the stop, and every member that stays in the disk,
+        are bit for bit those of the run without it. The error estimate's
+        reference runs without the disk and is compared only with members
+        that ran to T. The disk is honoured only by the compiled DOP853
+        (``method="dop853"`` with a C compiler); any other method, or dop853
+        without a C compiler (whose fallback, interpreted CVODES, has no stop),
+        raises ParameterError rather than running without the stop. The disk
+        is recorded in ``solver["stop"]`` as ``{"radius_m": R, "center":
+        [c1, c2]}``. Default None: no stop, the run is unchanged.
+    stop_center : sequence of float, optional
+        The centre (z1, z2) [m] of the stop disk, shape (2,) (e.g. the
+        source); required with `stop_radius`, refused without it.
 
     Returns
     -------
     Batch
         Failed members are listed in :attr:`Batch.failures` (with time, state
-        and cause); the others are kept.
+        and cause), and so are the members stopped beyond the stop radius
+        (cause ``"escaped"``); the others are kept.
+
+    Raises
+    ------
+    ParameterError
+        On bad settings or members (see :func:`prepare_batch`); on a stop disk
+        that is not a positive radius and two finite coordinates
+        (:func:`sourceseek.numeric.integrators.check_stop_disk`), or a centre
+        without a radius; on a stop disk with a method other than dop853 or
+        without a C compiler.
+    ValueError
+        On a stop disk for a loop whose state z1 or z2 is an angle (see
+        :meth:`sourceseek.numeric.integrators.StepperKernel.run`).
     """
+    stop = integrators.check_stop_disk(stop_radius, stop_center)
+    if stop is not None:
+        _check_stop_method(method)
     ic, P, X0, tgrid = prepare_batch(compiled, ics, params, T, samples=samples, rtol=rtol,
                                      atol=atol, method=method)
     B = ic.shape[0]
     if method in _CORE_METHODS:
         out = _fast(compiled, X0, P, tgrid, method, rtol, atol, max_steps, error_estimate,
-                    threads)
+                    threads, stop)
     else:
         out = _casadi_members(compiled, X0, P, tgrid, rtol, atol, max_steps, error_estimate)
     solver = dict(out["solver"])
     solver.update({"n_steps": out["n_steps"], "n_rhs": out["n_rhs"],
                    "n_rejected": out["n_rejected"], "members": B})
     return batch_result(compiled, tgrid, ic, P, X0, out, solver, error_estimate=error_estimate,
-                        warnings=tuple(warnings) + tuple(out["warnings"]))
+                        warnings=tuple(warnings) + tuple(out["warnings"]), stop=stop)
 
 
 def prepare_batch(compiled, ics, params, T: float, *, samples: int, rtol: float, atol: float,
@@ -1199,15 +1326,20 @@ def check_run_settings(T: float, samples: int, rtol: float, atol: float,
 
 
 def batch_result(compiled, tgrid: np.ndarray, ic: np.ndarray, P: np.ndarray, X0: np.ndarray,
-                 out: dict[str, Any], solver: dict[str, Any], *, error_estimate: bool,
-                 warnings: Sequence[str] = ()) -> Batch:
+                 out: Mapping[str, Any], solver: dict[str, Any], *, error_estimate: bool,
+                 warnings: Sequence[str] = (),
+                 stop: integrators.StopDisk | None = None) -> Batch:
     """The :class:`Batch` of the members run from `X0`, failed members described.
 
     `out` holds the members' results (``x``, ``status``, the failure times and states,
     and with `error_estimate` the estimates ``error_estimate``, ``error_position``).
+    With the stop disk `stop` of the run, a member stopped beyond it (status
+    ``escaped``) is described as such, and the disk is recorded as ``solver["stop"]``.
     """
-    failures = {int(b): _member_error(compiled, out, int(b), X0[b])
+    failures = {int(b): _member_error(compiled, out, int(b), X0[b], stop)
                 for b in np.flatnonzero(out["status"] != 0)}
+    if stop is not None:
+        solver = {**solver, "stop": {"radius_m": stop[0], "center": list(stop[1])}}
     return Batch(t=tgrid, x=out["x"], ics=ic, p=P, parameter_names=compiled.parameter_names,
                  state_names=compiled.state_names, law=compiled.law, field=compiled.field_name,
                  reading=compiled.reading, failures=MappingProxyType(failures),

@@ -18,8 +18,8 @@ than the radius from the centre, with the status ``escaped``
 (:data:`sourceseek.numeric.integrators.STATUS`); such a member is listed in
 ``failures`` with cause ``"escaped"``, the time and the state of the stop, and
 its samples after the stop are NaN. The option travels to the Dask tasks like
-the tolerances. Without it a sweep is :func:`~sourceseek.numeric.simulate.integrate_batch`,
-unchanged.
+the tolerances. In-process a sweep is
+:func:`~sourceseek.numeric.simulate.integrate_batch`, stop disk included.
 
 Pointing at a real cluster: start a scheduler (``dask scheduler``) and workers
 (``dask worker tcp://host:8786 --nthreads 1`` per core, in an environment
@@ -37,20 +37,17 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
-import math
 import os
 import re
 import socket
 import threading
 import time
 from collections.abc import Mapping, Sequence
-from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
-from sourceseek.core.errors import IntegrationError, ParameterError, SourceseekError
+from sourceseek.core.errors import ParameterError, SourceseekError
 from sourceseek.numeric import integrators
 from sourceseek.numeric.simulate import (
     DEFAULT_ATOL,
@@ -61,10 +58,9 @@ from sourceseek.numeric.simulate import (
     batch_result,
     broadcast_members,
     check_run_settings,
-    error_in_tolerance_units,
     initial_states,
     integrate_batch,
-    prepare_batch,
+    run_kernel,
 )
 
 __all__ = [
@@ -319,13 +315,13 @@ def sweep(
     stop_radius : float, optional
         Stop radius R [m]: each member is stopped, with the status
         ``escaped``, at the first point (its start or an accepted step) where
-        its distance to `stop_center` exceeds R (see
-        :meth:`sourceseek.numeric.integrators.StepperKernel.run`). Only with
-        ``method="dop853"`` and the compiled kernel. Default None: no stop,
-        the run is that of :func:`~sourceseek.numeric.simulate.integrate_batch`.
+        its distance to `stop_center` exceeds R, as in
+        :func:`~sourceseek.numeric.simulate.integrate_batch` (which runs it
+        in-process; on a cluster each task runs the same kernel). Only with
+        ``method="dop853"`` and the compiled kernel. Default None: no stop.
     stop_center : sequence of float, optional
-        The centre (z1, z2) [m] of the stop disk (e.g. the source); required
-        with `stop_radius`.
+        The centre (z1, z2) [m] of the stop disk, shape (2,) (e.g. the
+        source); required with `stop_radius`.
 
     Returns
     -------
@@ -344,15 +340,12 @@ def sweep(
         On bad arguments (a stop radius with another method than dop853, or without a
         C compiler in-process, included).
     """
-    stop = integrators.check_stop_disk(stop_radius, stop_center)
     if scheduler is None:
-        if stop is None:
-            return integrate_batch(compiled, ics, params, T, samples=samples, method=method,
-                                   rtol=rtol, atol=atol, max_steps=max_steps,
-                                   error_estimate=error_estimate, threads=threads)
-        return _local_with_stop(compiled, ics, params, T, samples=samples, method=method,
-                                rtol=rtol, atol=atol, max_steps=max_steps,
-                                error_estimate=error_estimate, threads=threads, stop=stop)
+        return integrate_batch(compiled, ics, params, T, samples=samples, method=method,
+                               rtol=rtol, atol=atol, max_steps=max_steps,
+                               error_estimate=error_estimate, threads=threads,
+                               stop_radius=stop_radius, stop_center=stop_center)
+    stop = integrators.check_stop_disk(stop_radius, stop_center)
     if method != "dop853":
         raise ParameterError(f"method {method!r} runs only in-process; on a Dask cluster "
                              "use method='dop853'")
@@ -392,96 +385,14 @@ def sweep(
         "members": B, "compiled": "on the workers", "trig_mode": spec.trig_mode}
     if error_estimate:
         solver["error_reference"] = f"dop853 with rtol, atol / {ERROR_ESTIMATE_FACTOR:g}"
-    if stop is not None:
-        solver["stop"] = {"radius_m": stop[0], "center": list(stop[1])}
-    return _describe_stops(batch_result(compiled, tgrid, ic, P, X0, out, solver,
-                                        error_estimate=error_estimate), out, stop)
+    return batch_result(compiled, tgrid, ic, P, X0, out, solver, error_estimate=error_estimate,
+                        stop=stop)
 
 
-#: A stop disk: the radius R [m] and the centre (z1, z2) [m].
-Stop = integrators.StopDisk
-
-
-def _local_with_stop(compiled, ics, params, T: float, *, samples: int, method: str, rtol: float,
-                     atol: float, max_steps: int, error_estimate: bool, threads: int | None,
-                     stop: Stop) -> Batch:
-    """The in-process sweep with a stop disk: the compiled kernel, as a Dask task runs it."""
-    if method != "dop853":
-        raise ParameterError(f"a stop radius needs method='dop853' (the compiled kernel), not "
-                             f"{method!r}")
-    ic, P, X0, tgrid = prepare_batch(compiled, ics, params, T, samples=samples, rtol=rtol,
-                                     atol=atol, method=method)
-    B = ic.shape[0]
-    kernel = integrators.kernel_for(compiled)
-    if kernel is None:
-        raise ParameterError("a stop radius needs the compiled DOP853 (no C compiler found: "
-                             "install gcc or set $CC)")
-    start = time.perf_counter()
-    out = _run_members(kernel, X0, P, tgrid, rtol, atol, max_steps, error_estimate,
-                       threads=threads or integrators.default_threads(), stop=stop)
-    solver: dict[str, Any] = {
-        "method": "dop853", "rtol": rtol, "atol": atol,
-        "wall_time_s": time.perf_counter() - start,
-        "compiled": "built" if kernel.built else "cached", "trig_mode": kernel.spec.trig_mode,
-        "n_steps": out["n_steps"], "n_rhs": out["n_rhs"], "n_rejected": out["n_rejected"],
-        "members": B, "stop": {"radius_m": stop[0], "center": list(stop[1])}}
-    if error_estimate:
-        solver["error_reference"] = f"dop853 with rtol, atol / {ERROR_ESTIMATE_FACTOR:g}"
-    return _describe_stops(batch_result(compiled, tgrid, ic, P, X0, dict(out), solver,
-                                        error_estimate=error_estimate), out, stop)
-
-
-def _describe_stops(batch: Batch, out: Mapping[str, np.ndarray], stop: Stop | None) -> Batch:
-    """`batch` with each member stopped beyond the stop radius described as such."""
-    code = integrators.status_code("escaped")
-    stopped = np.flatnonzero(np.asarray(out["status"]) == code)
-    if stop is None or not stopped.size:
-        return batch
-    R, (c1, c2) = stop
-    failures = dict(batch.failures)
-    for b in stopped:
-        t = float(out["t_fail"][b])
-        x = np.asarray(out["x_fail"][b], dtype=float)
-        d = math.hypot(x[0] - c1, x[1] - c2)
-        failures[int(b)] = IntegrationError(
-            f"stopped at t = {t:.6g} s: the distance {d:.6g} m to ({c1:g}, {c2:g}) exceeds the "
-            f"stop radius {R:g} m; state there: {np.array2string(x, precision=4)}",
-            time=t, state=x, cause="escaped")
-    return dataclasses.replace(batch, failures=MappingProxyType(failures))
-
-
-def _run_members(kernel, X0: np.ndarray, P: np.ndarray, tgrid: np.ndarray, rtol: float,
-                 atol: float, max_steps: int, error_estimate: bool, *, threads: int,
-                 stop: Stop | None) -> dict[str, np.ndarray]:
-    """Integrate members on a loaded kernel (a Dask task, or the local run with a stop).
-
-    The error estimate compares each member that ran to T with a reference run at the
-    tolerances divided by :data:`ERROR_ESTIMATE_FACTOR`, without the stop (a member that ran
-    to T was not stopped).
-    """
-    res = kernel.run(X0, P, tgrid, rtol=rtol, atol=atol, max_steps=max_steps, threads=threads,
-                     stop_radius=None if stop is None else stop[0],
-                     stop_center=None if stop is None else stop[1])
-    B = X0.shape[0]
-    e = np.full(B, np.nan)
-    ep = np.full(B, np.nan)
-    if error_estimate:
-        f = ERROR_ESTIMATE_FACTOR
-        ok = np.flatnonzero(res.ok)
-        ref = kernel.run(X0[ok], P[ok], tgrid, rtol=rtol / f, atol=atol / f,
-                         max_steps=int(max_steps * 10), threads=threads)
-        for j, b in enumerate(ok):
-            if ref.status[j] == 0:
-                e[b], ep[b] = error_in_tolerance_units(res.x[b], ref.x[j], rtol, atol,
-                                                       kernel.spec.angle_states)
-    return {"x": res.x, "status": res.status, "t_fail": res.t_fail, "x_fail": res.x_fail,
-            "n_steps": res.n_steps, "n_rhs": res.n_rhs, "n_rejected": res.n_rejected,
-            "error_estimate": e, "error_position": ep}
-
-
-def _run_chunk(spec, X0: np.ndarray, P: np.ndarray, tgrid: np.ndarray, rtol: float,
-               atol: float, max_steps: int, error_estimate: bool, *,
-               stop: Stop | None = None) -> Mapping[str, np.ndarray]:
+def _run_chunk(spec: integrators.KernelSpec, X0: np.ndarray, P: np.ndarray, tgrid: np.ndarray,
+               rtol: float, atol: float, max_steps: int, error_estimate: bool, *,
+               stop: integrators.StopDisk | None = None) -> Mapping[str, np.ndarray]:
     """One Dask task: compile (or load) the kernel on the worker, integrate its members."""
-    return _run_members(integrators.load_kernel(spec), X0, P, tgrid, rtol, atol, max_steps,
-                        error_estimate, threads=1, stop=stop)
+    kernel = integrators.load_kernel(spec)
+    return run_kernel(kernel, X0, P, tgrid, rtol, atol, max_steps, error_estimate, threads=1,
+                      angle_states=kernel.spec.angle_states, stop=stop)
