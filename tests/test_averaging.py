@@ -292,3 +292,14 @@ def test_cli_k2a_needs_map(tmp_path):
     p = subprocess.run([sys.executable, "-m", "sourceseek.cli", "averaging", "--k2a", "2"],
                        capture_output=True, text=True, cwd=tmp_path, timeout=120)
     assert p.returncode == 2 and "--k2a is an option of --map" in p.stderr
+
+
+def test_phase_locked_model_shares_its_equations_across_washout_readings():
+    """One derivation serves both washout readings; the loop starts where each reading says."""
+    rest = A.phase_locked_model(FIELDS["quadratic"], Reading(washout_init="rest"))
+    steady = A.phase_locked_model(FIELDS["quadratic"], Reading(washout_init="steady"))
+    assert rest.reading.washout_init == "rest" and steady.reading.washout_init == "steady"
+    assert rest.rhs == steady.rhs and rest.beta == steady.beta
+    assert rest.loop().initial_state[2] == 0
+    assert steady.loop().initial_state[2] == FIELDS["quadratic"].expr.subs(
+        {S.z1: model.Z10, S.z2: model.Z20}, simultaneous=True)

@@ -79,6 +79,58 @@ def test_phi1_is_the_periodic_solution_of_the_locked_heading(m2):
     assert np.allclose(sol.sol(ts)[0], [phi(t) for t in ts], atol=1e-7)
 
 
+#: The Sec. V quadratic-map ESC set, but C_z2 != C_z1 so that no symmetry hides an error.
+FIXED = {"k1": 1.0, "k2": 20.0, "a": 0.2, "h": 3.0, "C_z1": 0.5, "C_z2": 0.3}
+
+
+@pytest.mark.slow
+def test_fixed_parameters_give_the_symbolic_model_at_them(m2, rng):
+    """The derivation on numbers (values=) is the symbolic model at those numbers."""
+    mf = A2.second_order_locked_model(FIELDS["quadratic"], Reading(washout_init="steady"),
+                                      values=FIXED)
+    assert dict(mf.fixed) == FIXED and m2.fixed == ()
+    sub = {getattr(S, n): sp.Rational(repr(v)) for n, v in FIXED.items()}
+    names = ("F1", "F2", "x1", "lift", "R0", "mean_lift")
+    for x in (*[e for n in names for e in getattr(mf, n)], mf.phi1):
+        assert x.free_symbols <= {A2.tau, zb1, zb2, etab}
+    for _ in range(8):
+        pt = {A2.tau: rng.uniform(0, 2 * math.pi), zb1: rng.uniform(-5, 5),
+              zb2: rng.uniform(-5, 5), etab: rng.uniform(-40, 0)}
+        for n in names:
+            for x, y in zip(getattr(mf, n), getattr(m2, n), strict=True):
+                exact = sp.N(y.xreplace(sub).xreplace({k: sp.Rational(repr(v))
+                                                        for k, v in pt.items()}), 30)
+                # each term rounded once to a double: agreement to rounding of the terms
+                scale = float(sp.N(sum(abs(t) for t in sp.Add.make_args(sp.expand(
+                    y.xreplace(sub).xreplace(pt)))), 30)) + 1e-300
+                assert abs(float(x.xreplace(pt)) - float(exact)) <= 1e-13 * scale, n
+    loop = mf.loop()
+    assert [q.name for q in loop.parameters] == ["omega0", "zbar1_0", "zbar2_0", "etabar_0"]
+
+
+def test_fixed_parameters_are_checked():
+    rd = Reading(washout_init="steady")
+    with pytest.raises(ValueError, match="no value for the parameter 'k1'"):
+        A2.second_order_locked_model(FIELDS["quadratic"], rd,
+                                     values={k: v for k, v in FIXED.items() if k != "k1"})
+    with pytest.raises(ValueError, match="not finite"):
+        A2.second_order_locked_model(FIELDS["quadratic"], rd, values={**FIXED, "a": math.inf})
+    with pytest.raises(ValueError, match="not a number"):
+        A2.second_order_locked_model(FIELDS["quadratic"], rd, values={**FIXED, "a": "x"})
+    with pytest.raises(ValueError, match="does not lock"):
+        A2.second_order_locked_model(FIELDS["quadratic"], rd, values={**FIXED, "a": 0.04})
+
+
+def test_locked2_study_refuses_other_parameters():
+    from sourceseek.studies import averaging_error as AE
+
+    fld = FIELDS["quadratic"]
+    l2 = AE._locked2_for(fld, Reading(washout_init="steady").resolved("esc"), FIXED)
+    with pytest.raises(ValueError, match="other values of a"):
+        l2.prediction((-7.0, 6.0, math.pi / 2), {**FIXED, "a": 0.3, "omega0": 100.0},
+                      np.linspace(0, 1, 11), omega0=100.0, kappa=4.0)
+
+
 OMEGAS = (80.0, 160.0, 300.0)
 
 

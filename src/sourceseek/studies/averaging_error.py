@@ -19,7 +19,10 @@ from the same initial condition:
   approximation);
 - on request (``models``), the second-order phase-locked model of
   :func:`sourceseek.symbolic.averaging_second_order.second_order_locked_model`
-  (``locked2``). Its error is measured through the near-identity map: the model's
+  (``locked2``), derived at the study's parameters (all but omega0 fixed as exact
+  rationals in the harmonic balance, its coefficients rounded to doubles at the end;
+  the symbolic model at those numbers to rounding, far cheaper). Its error is measured
+  through the near-identity map: the model's
   trajectory is mapped back to the loop's position (zbar + R(tau, psi0) + the O(1/omega0)
   periodic terms, plus the matched locking layer to first order in 1/omega0), and the
   same one-period moving average is applied to it as to the full loop, so that
@@ -664,7 +667,7 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
             l2_reason = "the first-order locked model does not apply (see the notes)"
         else:
             try:
-                l2 = _locked2_for(fld, rd)
+                l2 = _locked2_for(fld, rd, base)
             except ValueError as exc:
                 l2_reason = str(exc)
         if l2 is None:
@@ -765,7 +768,10 @@ def _sweep(field, ic, *, omega0, T, params, set_values, reading, rtol, atol, kee
         models_info["locked2"] = ({"model": "second-order phase-locked averaged model plus the "
                                             "locking layer to first order in 1/omega0",
                                    "law": "esc (averaged)", "reading": rd.to_dict(),
-                                   "params": pvals, "definition": LOCKED2_DEFINITION}
+                                   "params": pvals, "definition": LOCKED2_DEFINITION,
+                                   "derivation": "harmonic balance at these parameters (all "
+                                                 "but omega0 fixed, as exact rationals), "
+                                                 "coefficients rounded to doubles"}
                                   if l2 is not None else None)
     series = {"paper": (ep, coeffs is not None, "" if coeffs else
                         "defined for J = J* - c1 (z1-z1*)^2 - c2 (z2-z2*)^2 only"),
@@ -832,21 +838,33 @@ def field_key(fld: Field) -> tuple:
 _L2_CACHE: dict = {}
 
 
-def _locked2_for(fld: Field, rd: Reading) -> _Locked2:
-    """The compiled second-order model of (`fld`, `rd`), built once per process."""
-    key = (field_key(fld), tuple(sorted(rd.to_dict().items())))
+def _locked2_for(fld: Field, rd: Reading, values: Mapping[str, float]) -> _Locked2:
+    """The compiled second-order model of (`fld`, `rd`) at the parameters `values`.
+
+    All but omega0 are fixed in its derivation; built once per process and parameter set.
+    """
+    from sourceseek.symbolic import averaging_second_order as A2
+
+    fixed = A2.fixed_values(fld, values)
+    key = (field_key(fld), tuple(sorted(rd.to_dict().items())), fixed)
     if key not in _L2_CACHE:
-        _L2_CACHE[key] = _Locked2(fld, rd)
+        _L2_CACHE[key] = _Locked2(fld, rd, fixed)
     return _L2_CACHE[key]
 
 
 class _Locked2:
-    """The compiled second-order locked model: outer loop, layer loop, matching functions."""
+    """The compiled second-order locked model: outer loop, layer loop, matching functions.
 
-    def __init__(self, fld: Field, rd: Reading):
+    The outer model is derived with the parameters `fixed` (all but omega0) as numbers
+    (:func:`~sourceseek.symbolic.averaging_second_order.second_order_locked_model`,
+    ``values``): a run at other values is refused.
+    """
+
+    def __init__(self, fld: Field, rd: Reading, fixed: tuple[tuple[str, float], ...]):
         from sourceseek.symbolic import averaging_second_order as A2
 
-        m2 = A2.second_order_locked_model(fld, rd)
+        m2 = A2.second_order_locked_model(fld, rd, values=dict(fixed))
+        self.fixed = dict(fixed)
         self.outer = codegen.compile_closed_loop(m2.loop())
         self.layer = codegen.compile_closed_loop(m2.layer_loop())
         mf = m2.matching_functions()
@@ -863,6 +881,10 @@ class _Locked2:
         near-identity map) plus the layer's moving average minus the common part, with the
         outer initial state matched to the layer, xbar(0) = x_inf + K / omega0.
         """
+        other = [n for n, v in self.fixed.items() if n in vals and float(vals[n]) != v]
+        if other:
+            raise ValueError(f"the second-order model was derived at other values of "
+                             f"{', '.join(other)}")
         dt = float(t[1] - t[0]) if len(t) > 1 else 2 * math.pi / omega0
         m = max(1, round(2 * math.pi / omega0 / dt))
         dtau = 2 * math.pi / m

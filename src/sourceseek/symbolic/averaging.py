@@ -643,8 +643,11 @@ def phase_locked_model(fld: Field | None = None,
     """
     fld = fld or FIELDS["quadratic"]
     rd = (reading or Reading()).resolved("esc")
+    # the equations do not depend on the washout's initial state (only the loop's initial
+    # state does, read from the model's reading): one derivation serves both readings
+    eq_rd = dataclasses.replace(rd, washout_init="rest")
     key = (fld.name, sp.srepr(fld.expr), tuple(sorted((s.name, v) for s, v in
-                                                       fld.parameters.items())), rd)
+                                                       fld.parameters.items())), eq_rd)
     if key not in _PL_CACHE:
         if fld.is_polynomial:
             deg = sp.Poly(fld.expr, S.z1, S.z2).total_degree()
@@ -652,8 +655,9 @@ def phase_locked_model(fld: Field | None = None,
                 raise ValueError(f"the phase-locked model is derived for polynomial fields of "
                                  f"degree <= {MAX_DEGREE_PHASE_LOCKED}; this one has degree {deg}")
         with symbolic_time_limit("deriving the phase-locked averaged model"):
-            _PL_CACHE[key] = _phase_locked_model(fld, rd)
-    return _PL_CACHE[key]
+            _PL_CACHE[key] = _phase_locked_model(fld, eq_rd)
+    pl = _PL_CACHE[key]
+    return pl if pl.reading == rd else dataclasses.replace(pl, reading=rd)
 
 
 _PL_CACHE: dict = {}

@@ -41,6 +41,13 @@ and harmonic balance.
    ``xbar(0) = x_inf + eps K``, ``K = lim (X1(tau) - tau Fbar1(x_inf) - x1(tau, x_inf))``,
    and the composite approximation outer + layer - common part.
 
+**Fixed parameters.** With ``values`` (:func:`second_order_locked_model`) the loop's
+parameters other than omega0 enter the harmonic balance as the exact rationals of their
+decimal values, so the algebra works with numbers instead of symbols; the result is the
+same model at those parameters, its coefficients rounded to doubles once, at the end.
+The symbolic derivation and the fixed one agree at those parameters to rounding (tested);
+a numeric study that runs one parameter set uses the second (it is far cheaper).
+
 Domain of validity: reading dither_amplitude = a_omega0, phase locking (k2 a > 1),
 polynomial J (the harmonic balance is finite), finite horizon in t, eps small against
 the locking rate (C Delta / (a omega0) small).
@@ -54,6 +61,7 @@ References
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import sympy as sp
@@ -82,6 +90,7 @@ from sourceseek.symbolic.model import THETA0, Z10, Z20, ClosedLoop
 __all__ = [
     "MAX_DEGREE_SECOND_ORDER",
     "SecondOrderLockedModel",
+    "fixed_values",
     "locked_frame_system",
     "second_order_locked_model",
 ]
@@ -220,6 +229,11 @@ class _Algebra:
         self.kappa = self.reduce(-self.from_expr(beta) * self.gen[C0])
         self.values = {self.b: 1 / beta, self.g: beta**2 / (beta**2 - 1),
                        **{e: 1 / (beta**2 - 1 + (k + 1) ** 2) for k, e in enumerate(self.e)}}
+        if sp.sympify(beta).is_Rational:
+            # fixed parameters: b, g and e_n are numbers, not generators
+            for q, v in self.values.items():
+                self.gen[q] = self.from_expr(v)
+            self._mod_c = self.gen[C0] ** 2 + self.gen[self.b] ** 2 - 1
 
     def from_expr(self, expr: sp.Expr):
         p = self.SR.from_expr(expr)
@@ -367,6 +381,11 @@ class SecondOrderLockedModel:
         The substitution of S_0, C_0, kappa used in the expressions above.
     validity : tuple of str
         Assumptions and domain.
+    fixed : tuple of (str, float)
+        The parameters fixed in the derivation (name, value), sorted by name; empty for
+        the symbolic model. Where not empty, the expressions above hold numbers in their
+        place (coefficients rounded to doubles) and depend on tau, the states and omega0
+        only.
     """
 
     first: PhaseLockedModel
@@ -381,6 +400,7 @@ class SecondOrderLockedModel:
     system: dict
     values: dict
     validity: tuple[str, ...] = dataclasses.field(default_factory=tuple)
+    fixed: tuple[tuple[str, float], ...] = ()
 
     @property
     def field(self) -> Field:
@@ -406,12 +426,23 @@ class SecondOrderLockedModel:
         ``z_hat = zbar + R(omega0 t, psi0) + lift(omega0 t, xbar) / omega0`` (the
         near-identity map back to the loop's coordinates), so the model's one-period
         moving average is computed the same way as the full loop's. The initial state is
-        the parameters ``zbar1_0, zbar2_0, etabar_0`` (the matched layer's end).
+        the parameters ``zbar1_0, zbar2_0, etabar_0`` (the matched layer's end). For a model
+        with :attr:`fixed` parameters the loop's parameters are omega0 and these three only.
         """
         I1, I2 = sp.symbols("I1 I2", real=True)
         to_t = {tau: w0 * S.t}
         zhat = [sp.expand(x + r.subs(to_t) + l.subs(to_t) / w0)
                 for x, r, l in zip(self.states[:2], self.R0, self.lift, strict=True)]
+        J = self.field.expr.subs({S.z1: zb1, S.z2: zb2}, simultaneous=True)
+        if self.fixed:  # the fixed parameters are numbers in the equations, not inputs
+            J = J.xreplace(_fixed_subs(self.fixed))
+            return ClosedLoop(
+                name="esc_phase_locked_average_2_fixed", law="esc",
+                states=(*self.states, I1, I2), rhs=(*self.rhs_t(), *zhat), time=S.t,
+                parameters=(w0, ZB10, ZB20, ETAB0), field=self.field, reading=self.reading,
+                signals={"J": J},
+                initial_state=(ZB10, ZB20, ETAB0, sp.Integer(0), sp.Integer(0)),
+                labels=("eq:ESC_control_laws",))
         return ClosedLoop(
             name="esc_phase_locked_average_2",
             law="esc",
@@ -421,7 +452,7 @@ class SecondOrderLockedModel:
             parameters=(k1, k2, a, h, C1, C2, w0, *self._fparams(), ZB10, ZB20, ETAB0),
             field=self.field,
             reading=self.reading,
-            signals={"J": self.field.expr.subs({S.z1: zb1, S.z2: zb2}, simultaneous=True)},
+            signals={"J": J},
             initial_state=(ZB10, ZB20, ETAB0, sp.Integer(0), sp.Integer(0)),
             labels=("eq:ESC_control_laws",),
         )
@@ -484,7 +515,9 @@ _CACHE: dict = {}
 
 
 def second_order_locked_model(fld: Field | None = None,
-                              reading: Reading | None = None) -> SecondOrderLockedModel:
+                              reading: Reading | None = None, *,
+                              values: Mapping[str, float] | None = None
+                              ) -> SecondOrderLockedModel:
     """Derive the second-order phase-locked averaged model (cached per field and reading).
 
     Parameters
@@ -494,6 +527,13 @@ def second_order_locked_model(fld: Field | None = None,
         quadratic map of Sec. V).
     reading : Reading, optional
         The ESC reading (``dither_amplitude`` must be ``a_omega0``).
+    values : mapping of str to float, optional
+        Fix the loop's parameters other than omega0 (``k1, k2, a, h, C_z1, C_z2`` and the
+        field's parameters, by name; a field parameter left out takes its default) at
+        these numbers: each enters as the exact rational of its shortest decimal form, the
+        harmonic balance runs on numbers, and the result's coefficients are rounded to
+        doubles at the end (:attr:`SecondOrderLockedModel.fixed`). Default: the symbolic
+        model, every parameter a symbol.
 
     Returns
     -------
@@ -503,7 +543,9 @@ def second_order_locked_model(fld: Field | None = None,
     ------
     ValueError
         If the first-order model does not apply, or the field is not a polynomial of
-        degree <= :data:`MAX_DEGREE_SECOND_ORDER`.
+        degree <= :data:`MAX_DEGREE_SECOND_ORDER`; with `values`, if a parameter has no
+        value or its value is not a finite number, or the heading does not lock there
+        (|beta| <= 1).
     """
     fld = fld or FIELDS["quadratic"]
     rd = (reading or Reading()).resolved("esc")
@@ -515,22 +557,79 @@ def second_order_locked_model(fld: Field | None = None,
     # the equations do not depend on the washout's initial state (only the layer's start
     # does): one derivation serves both readings of it
     eq_rd = dataclasses.replace(rd, washout_init="rest")
+    fixed = () if values is None else fixed_values(fld, values)
     key = (fld.name, sp.srepr(fld.expr), tuple(sorted((s.name, v) for s, v in
-                                                       fld.parameters.items())), eq_rd)
+                                                       fld.parameters.items())), eq_rd, fixed)
     if key not in _CACHE:
         with symbolic_time_limit("deriving the second-order phase-locked averaged model",
                                  DERIVATION_TIME_FACTOR * symbolic_timeout_s()):
-            _CACHE[key] = _derive(phase_locked_model(fld, eq_rd))
+            _CACHE[key] = _derive(phase_locked_model(fld, eq_rd), fixed)
     return dataclasses.replace(_CACHE[key], first=pl)
 
 
-def _derive(pl: PhaseLockedModel) -> SecondOrderLockedModel:
+def fixed_values(fld: Field, values: Mapping[str, float]) -> tuple[tuple[str, float], ...]:
+    """The parameters to fix, (name, float) sorted by name; checked."""
+    import math
+
+    names = [q.name for q in (k1, k2, a, h, C1, C2)]
+    defaults = {q.name: v for q, v in fld.parameters.items()}
+    out = []
+    for n in sorted([*names, *defaults]):
+        v = values.get(n, defaults.get(n))
+        if v is None:
+            raise ValueError(f"no value for the parameter {n!r} to fix")
+        try:
+            x = float(v)
+        except (TypeError, ValueError):
+            raise ValueError(f"the value of {n!r} is not a number: {v!r}") from None
+        if not math.isfinite(x):
+            raise ValueError(f"the value of {n!r} is not finite: {x!r}")
+        out.append((n, x))
+    return tuple(out)
+
+
+def _fixed_subs(fixed: tuple[tuple[str, float], ...]) -> dict:
+    """{symbol: exact rational of the shortest decimal} for the fixed parameters."""
+    by_name = {q.name: q for q in (k1, k2, a, h, C1, C2)}
+    out = {}
+    for n, x in fixed:
+        q = by_name.get(n, sp.Symbol(n, real=True))
+        out[q] = sp.Rational(repr(x))
+    return out
+
+
+def _doubles(expr: sp.Expr) -> sp.Expr:
+    """`expr` with each coefficient of its monomials rounded to a double.
+
+    `expr` is exact, with numbers and square roots of numbers in its coefficients.
+    """
+    expr = sp.expand(expr)
+    if expr.is_Number or not expr.free_symbols:
+        return sp.Float(float(sp.N(expr, 40)))
+    terms = sp.Add.make_args(expr)
+    acc: dict = {}
+    for t in terms:
+        c, m = t.as_independent(*expr.free_symbols, as_Add=False)
+        acc[m] = acc.get(m, sp.Integer(0)) + c
+    return sp.Add(*[sp.Float(float(sp.N(c, 40))) * m for m, c in acc.items()
+                    if sp.N(c, 40) != 0])
+
+
+def _derive(pl: PhaseLockedModel,
+            fixed: tuple[tuple[str, float], ...] = ()) -> SecondOrderLockedModel:
     sysd = locked_frame_system(pl.field, pl.reading, pl)
     deg = sp.Poly(pl.field.expr, S.z1, S.z2).total_degree()
     fparams = tuple(sorted(pl.field.parameters, key=lambda s: s.name))
-    alg = _Algebra((k1, k2, a, h, C1, C2, *fparams), 4 * deg + 12, pl.beta)
-    F0 = [_poly_form(x) for x in sysd["F0"]]
-    F1 = [_poly_form(x) for x in sysd["F1"]]
+    subs = _fixed_subs(fixed) if fixed else {}
+    # the field's parameters may be stored with other assumptions: match them by name
+    subs.update({q: subs[s] for q in fparams for s in list(subs) if s.name == q.name})
+    beta = pl.beta.xreplace(subs)
+    if fixed and abs(beta) <= 1:
+        raise ValueError(f"the heading does not lock at these parameters: |beta| = "
+                         f"{float(abs(beta)):.3g} <= 1 (k2 a <= 1)")
+    alg = _Algebra(() if fixed else (k1, k2, a, h, C1, C2, *fparams), 4 * deg + 12, beta)
+    F0 = [_poly_form(x.xreplace(subs)) for x in sysd["F0"]]
+    F1 = [_poly_form(x.xreplace(subs)) for x in sysd["F1"]]
     # Taylor coefficients at the lock: f = F0_psi, g = F1_psi, P = F0_x, Q = F1_x
     f = alg.taylor(F0[0], 2)
     if set(f[1]) - {0} or set(f[2]) - {0}:
@@ -561,17 +660,18 @@ def _derive(pl: PhaseLockedModel) -> SecondOrderLockedModel:
                      *[alg.mul(alg.dx(Q[i][0], _X[j]), x1[j]) for j in range(3)])
         Fb2.append(alg.mean(H2))
     # the near-identity map back to the position
-    R = sysd["R"]
+    R = [x.xreplace(subs) for x in sysd["R"]]
     Rpsi = [alg.taylor(_poly_form(sp.diff(R[i], psi)), 0)[0] for i in range(2)]
     R0 = [alg.taylor(_poly_form(R[i]), 0)[0] for i in range(2)]
     lift = [alg.add(x1[i], alg.mul(Rpsi[i], phi1)) for i in range(2)]
     mean_lift = [alg.mean(alg.mul(Rpsi[i], phi1)) for i in range(2)]
     # the lock's values: sin psi0 = 1/beta, cos psi0 of the stable lock, kappa = -f_psi
-    values = {S0: pl.psi0["sin"], C0: pl.psi0["cos"]}
+    values = {S0: pl.psi0["sin"].xreplace(subs), C0: pl.psi0["cos"].xreplace(subs)}
     values[kap] = sp.simplify(alg.mean({0: alg.kappa}).subs(values))
 
     def fin(x):
-        return x.xreplace({C0: values[C0]})
+        x = x.xreplace({C0: values[C0]})
+        return _doubles(x) if fixed else x
 
     return SecondOrderLockedModel(
         first=pl,
@@ -591,4 +691,5 @@ def _derive(pl: PhaseLockedModel) -> SecondOrderLockedModel:
                   f"polynomial J of degree <= {MAX_DEGREE_SECOND_ORDER}",
                   "the locking layer at t = 0 to first order in 1/omega0 (variational "
                   "equation), matched to the outer solution"),
+        fixed=fixed,
     )

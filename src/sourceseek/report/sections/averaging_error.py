@@ -73,7 +73,8 @@ def run_report_task(task_id: str, quick: bool):
     """Run one task of :func:`report_tasks`; the result is picklable."""
     omegas = QUICK_OMEGA0 if quick else DEFAULT_OMEGA0
     if task_id in ("rest", "steady"):
-        # the second-order model's derivation takes about a minute: the full run only
+        # the second-order model (derived at the study's parameters, a few seconds, and
+        # its runs at every frequency): the full run only
         models = ("paper", "locked1") if quick else ("paper", "locked1", "locked2")
         return averaging_error_sweep("quadratic", IC, omega0=omegas, T=8.0 if quick else 30.0,
                                      reading={"washout_init": task_id}, keep_curves=True,
