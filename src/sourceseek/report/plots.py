@@ -13,8 +13,33 @@ from __future__ import annotations
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import LogFormatter
 
-__all__ = ["averaging_error_figure", "averaging_map_figure"]
+__all__ = ["PlainLogFormatter", "averaging_error_figure", "averaging_map_figure",
+           "plain_log_ticks"]
+
+
+class PlainLogFormatter(LogFormatter):
+    """A log axis' tick labels as plain numbers (``0.2``, ``10``, ``100``), without mathtext.
+
+    Matplotlib labels a log axis with powers of ten (``10`` with a superscript); at the
+    report's print size a superscript must itself reach 8 pt
+    (:func:`sourceseek.report.figsave.fit_text_to_print`), which sets such a label large
+    enough to crowd its neighbours. Plain numbers need no such enlargement.
+    """
+
+    def _num_to_string(self, x, vmin, vmax):
+        return f"{x:g}"
+
+
+def plain_log_ticks(axis) -> None:
+    """Label the log-scaled `axis` (an ``ax.xaxis`` or ``ax.yaxis``) with plain numbers.
+
+    The major ticks with :class:`PlainLogFormatter`, the minor ones too where matplotlib
+    labels them (an axis of few decades).
+    """
+    axis.set_major_formatter(PlainLogFormatter())
+    axis.set_minor_formatter(PlainLogFormatter(labelOnlyBase=False))
 
 _MODEL_COLORS = {"locked2": "tab:green", "unlocked": "tab:purple", "dither_a": "tab:orange"}
 _MODEL_NAMES = {"paper": "paper's averaged system", "locked1": "first-order locked",
@@ -88,15 +113,29 @@ def averaging_error_figure(results, labels=None):
     ax.set_xlabel(r"dither frequency $\omega_0$ [rad/s]")
     ax.set_ylabel(r"averaging error $e(\omega_0)$ [m]")
     ax.grid(True, which="both", lw=0.3)
-    ax.legend(fontsize=7)
+    plain_log_ticks(ax.xaxis)
+    plain_log_ticks(ax.yaxis)
+    # the legend below the axes, not over the lines: the figure is taller by its rows
+    handles, names = ax.get_legend_handles_labels()
+    fig.set_size_inches(6.4, 3.8 + 0.19 * len(names))
+    fig.legend(handles, names, loc="lower center", ncol=1, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, (0.19 * len(names) + 0.1) / (3.8 + 0.19 * len(names)), 1, 1))
     return fig
+
+
+def _every_few(n: int, most: int = 3) -> list[int]:
+    """Indices 0, k, 2k, ... of `n` cells: at most `most` of them, evenly spaced."""
+    step = max(1, -(-n // most))
+    return list(range(0, n, step))
 
 
 def averaging_map_figure(vmap):
     """The validity map: log10 of each model's averaging error over (k2 a, omega0).
 
-    One panel per model; a cell is blank where the error could not be measured, and a row
-    whose regime does not hold (the model's own test) is crossed out.
+    One panel per model, three a row, on one colour scale (one colour bar); a cell is blank
+    where the error could not be measured, and a row whose regime does not hold (the
+    model's own test) is crossed out. Drawn for the report's print width: the panels share
+    their axes (only the outer ones are labelled) and each axis labels a few of its cells.
 
     Parameters
     ----------
@@ -110,28 +149,33 @@ def averaging_map_figure(vmap):
     n = len(vmap.models)
     cols = min(n, 3)
     rows = (n + cols - 1) // cols
-    fig = Figure(figsize=(4.2 * cols, 3.6 * rows), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(rows, cols)).ravel()
+    fig = Figure(figsize=(2.1 * cols + 0.8, 2.0 * rows + 0.4), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True)).ravel()
     w = np.asarray(vmap.omega0, dtype=float)
     k = np.asarray(vmap.k2a, dtype=float)
     allv = [e for m in vmap.models for row in vmap.errors[m] for e in row
             if e is not None and e > 0]
     vmin, vmax = (np.log10(min(allv)), np.log10(max(allv))) if allv else (-3.0, 0.0)
-    for ax, m in zip(axes, vmap.models, strict=False):
+    xs, ys = _every_few(len(w)), _every_few(len(k))
+    im = None
+    for i, (ax, m) in enumerate(zip(axes, vmap.models, strict=False)):
         z = np.array([[np.nan if e is None or e <= 0 else np.log10(e) for e in row]
                       for row in vmap.errors[m]], dtype=float)
         im = ax.pcolormesh(np.arange(len(w) + 1), np.arange(len(k) + 1), z, vmin=vmin,
                            vmax=vmax, cmap="viridis", shading="flat")
-        for i, ok in enumerate(vmap.applies[m]):
+        for r, ok in enumerate(vmap.applies[m]):
             if not ok:
-                ax.plot([0, len(w)], [i + 0.5, i + 0.5], color="r", lw=0.8)
-        ax.set_xticks(np.arange(len(w)) + 0.5, [f"{x:.3g}" for x in w], rotation=90,
-                      fontsize=6)
-        ax.set_yticks(np.arange(len(k)) + 0.5, [f"{x:.3g}" for x in k], fontsize=6)
+                ax.plot([0, len(w)], [r + 0.5, r + 0.5], color="r", lw=0.8)
+        ax.set_xticks(np.array(xs) + 0.5, [f"{w[j]:.0f}" for j in xs])
+        ax.set_yticks(np.array(ys) + 0.5, [f"{k[j]:.2g}" for j in ys])
         ax.set_title(_MODEL_NAMES.get(m, m), fontsize=9)
-        ax.set_xlabel(r"$\omega_0$ [rad/s]", fontsize=8)
-        ax.set_ylabel(r"$k_2 a$", fontsize=8)
-        fig.colorbar(im, ax=ax, label=r"$\log_{10} e$ [m]")
+        if i % cols == 0:
+            ax.set_ylabel("k\u2082a")
+        if i + cols >= n:  # no panel below: the x axis is labelled here
+            ax.set_xlabel("\u03c9\u2080 [rad/s]")
+            ax.xaxis.set_tick_params(labelbottom=True)
     for ax in axes[n:]:
         ax.set_visible(False)
+    if im is not None:
+        fig.colorbar(im, ax=axes[:n].tolist(), label="log\u2081\u2080 e [m]", shrink=0.8)
     return fig

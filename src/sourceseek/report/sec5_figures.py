@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, Literal
 
 import matplotlib
 import numpy as np
@@ -28,6 +28,8 @@ from matplotlib.figure import Figure
 
 from sourceseek.core.readings import Reading
 from sourceseek.report.document import Num, joined
+from sourceseek.report.figsave import PRINT_WIDTH_IN
+from sourceseek.report.plots import plain_log_ticks
 from sourceseek.studies import sec5 as R
 from sourceseek.symbolic.fields import get_field
 
@@ -62,10 +64,15 @@ __all__ = [
 _COLORS = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
 
 
-def grid(rows: int, cols: int, *, width: float = 3.2, height: float = 3.0):
-    """A figure with a rows x cols grid of axes (always a 2-D array), each width x height [in]."""
+def grid(rows: int, cols: int, *, width: float = 3.2, height: float = 3.0,
+         sharey: bool | Literal["none", "all", "row", "col"] = False):
+    """A figure with a rows x cols grid of axes (always a 2-D array), each width x height [in].
+
+    `sharey` as :meth:`matplotlib.figure.Figure.subplots` (``"row"``: the panels of a row
+    share their y axis, and only the first of a row prints its tick labels).
+    """
     fig = Figure(figsize=(width * cols, height * rows))
-    return fig, fig.subplots(rows, cols, squeeze=False)
+    return fig, fig.subplots(rows, cols, squeeze=False, sharey=sharey)
 
 
 def _header(name: str) -> dict[str, str]:
@@ -75,7 +82,8 @@ def _header(name: str) -> dict[str, str]:
             "script": f"analysis/{spec.script}.py"}
 
 
-def path_axes(ax, runs: Sequence[Mapping], *, title: str = "", source=(0.0, 0.0)) -> None:
+def path_axes(ax, runs: Sequence[Mapping], *, title: str = "", source=(0.0, 0.0),
+              ylabel: bool | str = True, xlabel: bool = True) -> None:
     """Draw robot paths z2 against z1, one per run.
 
     Parameters
@@ -85,11 +93,16 @@ def path_axes(ax, runs: Sequence[Mapping], *, title: str = "", source=(0.0, 0.0)
     runs : sequence of mapping
         Run dictionaries (``ic``, ``status``, ``failure_time`` and ``trace``
         with ``z1``, ``z2``); a failed run is marked at its start with the
-        cause and time.
+        cause and time (the note runs from the start towards the source).
     title : str
         Axes title.
     source : sequence of float
         Source location [m], drawn as a star.
+    ylabel : bool or str
+        Label the y axis (a panel that shares the first panel's y axis need not); a
+        string is put above the label's ``z2 [m]`` (a row's name).
+    xlabel : bool
+        Label the x axis (a panel with one below it need not).
     """
     for i, r in enumerate(runs):
         c = _COLORS[i % len(_COLORS)]
@@ -101,12 +114,16 @@ def path_axes(ax, runs: Sequence[Mapping], *, title: str = "", source=(0.0, 0.0)
             ax.plot(tr["z1"][-1], tr["z2"][-1], "s", color=c, ms=3)
         else:
             ft = r.get("failure_time")
-            when = f" at t = {ft:.3g} s" if ft is not None else ""
+            when = f"\nt = {ft:.3g} s" if ft is not None else ""  # two short lines: narrow
+            right = z10 > source[0]  # the note runs towards the source, not off the panel
             ax.annotate(f"{r['status']}{when}", (z10, z20), fontsize=6, color=c,
-                        xytext=(3, -8), textcoords="offset points")
+                        xytext=(-3 if right else 3, -8), textcoords="offset points",
+                        ha="right" if right else "left")
     ax.plot(*source, "*", color="k", ms=8)
-    ax.set_xlabel("z1 [m]", fontsize=7)
-    ax.set_ylabel("z2 [m]", fontsize=7)
+    if xlabel:
+        ax.set_xlabel("z1 [m]", fontsize=7)
+    if ylabel:
+        ax.set_ylabel(f"{ylabel}\nz2 [m]" if isinstance(ylabel, str) else "z2 [m]", fontsize=7)
     ax.tick_params(labelsize=6)
     ax.set_aspect("equal", adjustable="datalim")
     if title:
@@ -179,6 +196,7 @@ def box_axes(ax, groups: Sequence[Sequence[float | None]], labels: Sequence[str]
     finite = [v for g in data for v in g if math.isfinite(v) and v > 0]
     if finite and max(horizon, max(finite)) / min(finite) > 50:
         ax.set_yscale("log")
+        plain_log_ticks(ax.yaxis)  # 0.1, 10, 100: no superscripts set large at print size
     ax.axhline(horizon, ls="--", color="grey", lw=0.6)
     top = ax.get_ylim()[1]
     for i, m in enumerate(missing, start=1):
@@ -226,10 +244,12 @@ def gradient_trajectories(name: str, quick: bool = False) -> dict:
 def draw_gradient_trajectories(data: dict) -> Figure:
     """One panel per gain pair: the paths from the four initial conditions."""
     panels = data["panels"]
-    fig, axes = grid(1, len(panels))
-    for ax, p, tag in zip(axes[0], panels, "abc", strict=False):
-        path_axes(ax, R.run_dicts(p["records"]),
-                  title=f"({tag}) k1 = {p['k1']:g}, k2 = {p['k2']:g}, t = {p['T']:g} s")
+    # the panels start from the same four points: one y axis, labelled once, leaves the
+    # row's width to the paths; a panel about as tall as wide at the report's print width
+    fig, axes = grid(1, len(panels), width=2.0, height=2.4, sharey="row")
+    for k, (ax, p, tag) in enumerate(zip(axes[0], panels, "abc", strict=False)):
+        path_axes(ax, R.run_dicts(p["records"]), ylabel=k == 0,
+                  title=f"({tag}) k1 = {p['k1']:g}, k2 = {p['k2']:g}\nt = {p['T']:g} s")
     fig.tight_layout()
     return fig
 
@@ -469,29 +489,61 @@ def omega0_sweep(name: str, quick: bool) -> dict:
             "quick": quick, "sweep": spec.sweep}
 
 
+def _row_names(readings: Sequence[Mapping[str, str]]) -> tuple[list[str], str]:
+    """What tells each reading apart (a row's name), and what they share ("" if nothing)."""
+    names = _distinct_labels(readings)
+    shared = {k: v for k, v in readings[0].items()
+              if all(r.get(k) == v for r in readings)} if len(readings) > 1 else {}
+    return names, _reading_short(shared)
+
+
 def draw_omega0_paths(data: dict) -> Figure:
-    """One row per reading, one column per omega0: the paths from every initial condition."""
-    fig, axes = grid(len(data["readings"]), len(data["sets"]), width=2.8, height=2.8)
+    """One row per reading, one column per omega0: the paths from every initial condition.
+
+    Drawn for the report's print width, where a sweep of the full run has twelve panels:
+    each column's omega0 and horizon head its top panel, each row's reading (what tells it
+    from the others) labels its first panel, what the readings share is the figure's title,
+    and only the bottom row labels its x axes.
+    """
+    rows, cols = len(data["readings"]), len(data["sets"])
+    # a row prints at least 1.65 in tall, room for its name beside its first panel
+    fig, axes = grid(rows, cols, width=2.8,
+                     height=max(2.8, 1.65 * 2.8 * cols / PRINT_WIDTH_IN))
+    first = [data["records"][lab, 0, 0].reading for lab in data["readings"]]
+    names, shared = _row_names(first) if rows > 1 else ([_reading_short(first[0])], "")
     for r, lab in enumerate(data["readings"]):
         for i, s in enumerate(data["sets"]):
             recs = [data["records"][lab, i, j] for j in range(len(data["ics"]))]
-            path_axes(axes[r][i], R.run_dicts(recs),
-                      title=f"omega0 = {s['omega0']:g} rad/s, t = {s['T']:g} s\n"
-                            f"{_reading_short(recs[0].reading)}")
+            path_axes(axes[r][i], R.run_dicts(recs), xlabel=r == rows - 1,
+                      ylabel=names[r] if i == 0 else True,
+                      title=(f"\u03c9\u2080 = {s['omega0']:g} rad/s\nt = {s['T']:g} s"
+                             if r == 0 else ""))
+    if shared:
+        fig.suptitle(f"every row: {shared}", fontsize=8)
     fig.tight_layout()
     return fig
 
 
 def draw_omega0_time(data: dict) -> Figure:
-    """One row per omega0, columns z1(t) and z2(t); one line per reading (first IC)."""
-    fig, axes = grid(len(data["sets"]), 2, width=3.2, height=2.0)
+    """Rows z1(t) and z2(t), one column per omega0; one line per reading (first IC).
+
+    Drawn for the report's print width: each column's omega0 heads its top panel, each
+    row's state labels its first panel, and only the bottom row labels its time axes.
+    """
+    cols = len(data["sets"])
+    fig, axes = grid(2, cols, width=2.6, height=2.2)
     labels: list[str] = []
     for i, s in enumerate(data["sets"]):
         recs = [data["records"][lab, i, 0] for lab in data["readings"]]
         labels = _distinct_labels([r.reading for r in recs])
-        for c, which in enumerate(("z1", "z2")):
-            time_axes(axes[i][c], R.run_dicts(recs), labels, which, legend=False,
-                      title=f"{which}(t), \u03c9\u2080 = {s['omega0']:g} rad/s")
+        for r, which in enumerate(("z1", "z2")):
+            ax = axes[r][i]
+            time_axes(ax, R.run_dicts(recs), labels, which, legend=False,
+                      title=f"\u03c9\u2080 = {s['omega0']:g} rad/s" if r == 0 else "")
+            if i > 0:
+                ax.set_ylabel("")
+            if r == 0:
+                ax.set_xlabel("")
     handles, names = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, names, loc="lower center", ncol=min(2, len(names)), fontsize=8,
                frameon=False)

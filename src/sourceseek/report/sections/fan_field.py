@@ -29,9 +29,11 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
+from matplotlib.ticker import MaxNLocator
 
 from sourceseek.core.params import FAN_FIT, get_parameter_set
 from sourceseek.report.figsave import save_figure
+from sourceseek.report.plots import plain_log_ticks
 from sourceseek.report.sections import script_arguments
 from sourceseek.studies.fan import (
     analyze_fan,
@@ -103,12 +105,14 @@ def run(*, quick: bool = False, out: str | Path = "fan_field_out") -> dict:
     inside = ok & (dist <= MAP_HALF_WIDTH)
     agree_frac = float(np.mean(C[inside] > 0))
     fail_frac = float(np.mean(C[inside] < 0))
-    fig = Figure(figsize=(10, 4.4))
-    axes = fig.subplots(1, 2)
+    # drawn for the report's print width: the maps share their y axis (the second prints
+    # no y labels next to the first one's colour bar) and each colour bar has five ticks
+    fig = Figure(figsize=(6.4, 3.0), layout="constrained")
+    axes = fig.subplots(1, 2, sharey=True)
     cs = axes[0].contourf(Z1, Z2, V, levels=30, cmap="viridis")
-    fig.colorbar(cs, ax=axes[0], label="v [m/s]")
     cs2 = axes[1].contourf(Z1, Z2, np.log10(G), levels=30, cmap="magma")
-    fig.colorbar(cs2, ax=axes[1], label="log10 |grad J| [(m/s)/m]")
+    for ax, c, label in ((axes[0], cs, "v [m/s]"), (axes[1], cs2, "log10 |grad J| [(m/s)/m]")):
+        fig.colorbar(c, ax=ax, label=label).locator = MaxNLocator(5)
     step = max(1, n // 20)
     sl = (slice(None, None, step), slice(None, None, step))
     W1, W2 = (np.full(Z1.shape, np.nan) for _ in range(2))
@@ -123,10 +127,9 @@ def run(*, quick: bool = False, out: str | Path = "fan_field_out") -> dict:
         ax.add_patch(Circle(fit.center, fit.d_min, fill=True, color="0.85"))
         ax.set_aspect("equal")
         ax.set_xlabel("z1 [m]")
-        ax.set_ylabel("z2 [m]")
+    axes[0].set_ylabel("z2 [m]")
     axes[0].set_title("speed v and airflow w (arrows)", fontsize=9)
     axes[1].set_title("|grad J|; red: ridge, blue: valley", fontsize=9)
-    fig.tight_layout()
     figs = save_figure(fig, out, "fan_field_maps")
     # profiles
     R = np.linspace(0.0, 1.2, 601)
@@ -145,6 +148,7 @@ def run(*, quick: bool = False, out: str | Path = "fan_field_out") -> dict:
     if an.d_zero is not None:
         axes[1].axvline(an.d_zero, ls=":", color="k", lw=0.8)
     axes[1].set_xscale("log")
+    plain_log_ticks(axes[1].xaxis)
     axes[1].set_xlabel("d [m]")
     axes[1].set_ylabel("v [m/s]")
     fig.tight_layout()
