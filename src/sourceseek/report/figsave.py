@@ -208,14 +208,16 @@ def fit_text_to_print(fig, width_in: float = PRINT_WIDTH_IN, min_pt: float = MIN
                     t.set_fontsize(target / factor(t) * 1.02)
             fig.draw_without_rendering()
             _wrap_wide_titles(fig)
-        elif not _wrap_wide_titles(fig) and not _thin_ticks(fig):  # these first: they may
-            need = _separation_needed(fig)                          # clear an overlap
+        # the checks below read the layout drawn at the top of this round (unchanged
+        # until one of them changes something)
+        elif not _wrap_wide_titles(fig) and not _thin_ticks(fig, draw=False):  # first:
+            need = _separation_needed(fig, draw=False)        # they may clear an overlap
             if any(need):
                 if need == last_need:  # the layout could not make the gap: no use again
                     break
                 last_need = need
                 gap = [g + n for g, n in zip(gap, need, strict=True)]
-            elif not _grow_for_small_panels(fig, max_height_in):
+            elif not _grow_for_small_panels(fig, max_height_in, draw=False):
                 break
         relayout(fig, extra_w_pt=gap[0], extra_h_pt=gap[1], extra_bottom_pt=gap[2],
                  extra_top_pt=gap[3])
@@ -240,17 +242,20 @@ def _panels(fig) -> list[tuple[int, Any]]:
             if ax.get_visible() and ax.axison and getattr(ax, "_colorbar", None) is None]
 
 
-def small_panels(fig, min_in: float = MIN_PANEL_IN) -> list[tuple[int, float, float]]:
+def small_panels(fig, min_in: float = MIN_PANEL_IN, *,
+                 draw: bool = True) -> list[tuple[int, float, float]]:
     """The panels of `fig` whose plotting area is narrower or shorter than `min_in`.
 
-    Colour bars and axes turned off are left out.
+    Colour bars and axes turned off are left out. `draw`: lay the figure out first
+    (False: it was drawn since its last change).
 
     Returns
     -------
     list of (int, float, float)
         ``(k, width, height)``: the index in ``fig.axes`` and the printed size [inches].
     """
-    fig.draw_without_rendering()
+    if draw:
+        fig.draw_without_rendering()
     out = []
     for k, ax in _panels(fig):
         box = ax.get_window_extent()
@@ -260,13 +265,13 @@ def small_panels(fig, min_in: float = MIN_PANEL_IN) -> list[tuple[int, float, fl
     return out
 
 
-def _grow_for_small_panels(fig, max_height_in: float) -> bool:
+def _grow_for_small_panels(fig, max_height_in: float, *, draw: bool = True) -> bool:
     """Make `fig` taller by what its shortest panel lacks (up to `max_height_in`); True if so.
 
     Only a panel that is short, not narrow, gains from height (a panel of fixed aspect
     that is as tall as its cell allows gains width with it).
     """
-    short = [h for _, w, h in small_panels(fig) if h <= w * 1.01]
+    short = [h for _, w, h in small_panels(fig, draw=draw) if h <= w * 1.01]
     w_in, h_in = fig.get_size_inches()
     if not short or h_in >= max_height_in - 1e-6:
         return False
@@ -290,8 +295,10 @@ def _tick_boxes(axis) -> list:
     return boxes
 
 
-def tick_collisions(fig) -> list[tuple[int, str, int]]:
+def tick_collisions(fig, *, draw: bool = True) -> list[tuple[int, str, int]]:
     """The axes of `fig` whose tick labels print over each other (one axis at a time).
+
+    `draw`: lay the figure out first (False: it was drawn since its last change).
 
     Returns
     -------
@@ -299,7 +306,8 @@ def tick_collisions(fig) -> list[tuple[int, str, int]]:
         ``(k, "x" or "y", n)``: the index in ``fig.axes``, the axis and the number of
         overlapping pairs of its tick labels (more than a pixel both ways).
     """
-    fig.draw_without_rendering()
+    if draw:
+        fig.draw_without_rendering()
     out = []
     for k, ax in enumerate(fig.axes):
         if not ax.get_visible():
@@ -314,7 +322,7 @@ def tick_collisions(fig) -> list[tuple[int, str, int]]:
     return out
 
 
-def _thin_ticks(fig) -> bool:
+def _thin_ticks(fig, *, draw: bool = True) -> bool:
     """Give each axis of :func:`tick_collisions` fewer or shorter tick labels; True if any.
 
     One step per call and axis, the mildest first: a log axis labelled in powers of
@@ -339,7 +347,7 @@ def _thin_ticks(fig) -> bool:
         return f"{x:g}" if round(m, 6) in (2.0, 5.0) else ""
 
     changed = False
-    for k, name, _ in tick_collisions(fig):
+    for k, name, _ in tick_collisions(fig, draw=draw):
         ax = fig.axes[k]
         axis = ax.xaxis if name == "x" else ax.yaxis
         if axis.get_scale() == "log":
@@ -369,19 +377,23 @@ def _thin_ticks(fig) -> bool:
     return changed
 
 
-def layout_problems(fig) -> list[str]:
+def layout_problems(fig, *, draw: bool = True) -> list[str]:
     """What in `fig`, as laid out now, does not print well: one line each.
 
     Panels printing over each other (:func:`crowded_axes`), tick labels printing
     over each other (:func:`tick_collisions`) and panels smaller than
-    :data:`MIN_PANEL_IN` (:func:`small_panels`); empty when none.
+    :data:`MIN_PANEL_IN` (:func:`small_panels`); empty when none. `draw`: lay the
+    figure out first, once for the three checks (False: it was drawn since its
+    last change, as :func:`fit_text_to_print` leaves it).
     """
+    if draw:
+        fig.draw_without_rendering()
     out = [f"{_panel_name(fig, i)} and {_panel_name(fig, j)} print over each other "
-           f"({n} overlaps)" for i, j, n in crowded_axes(fig)]
+           f"({n} overlaps)" for i, j, n in crowded_axes(fig, draw=False)]
     out += [f"the {name} tick labels of {_panel_name(fig, k)} print over each other "
-            f"({n} overlaps)" for k, name, n in tick_collisions(fig)]
+            f"({n} overlaps)" for k, name, n in tick_collisions(fig, draw=False)]
     out += [f"{_panel_name(fig, k)} prints {w:.2f} x {h:.2f} in"
-            for k, w, h in small_panels(fig)]
+            for k, w, h in small_panels(fig, draw=False)]
     return out
 
 
@@ -474,7 +486,7 @@ def _figure_boxes(fig) -> list:
     return [a.get_window_extent() for a in [*texts, *fig.legends] if a.get_visible()]
 
 
-def _overlaps(fig) -> list[tuple[int, int, float, float, float]]:
+def _overlaps(fig, *, draw: bool = True) -> list[tuple[int, int, float, float, float]]:
     """Every overlap that makes two panels of `fig` crowded, as laid out now.
 
     Returns
@@ -486,7 +498,8 @@ def _overlaps(fig) -> list[tuple[int, int, float, float, float]]:
         [pixels], across and up the figure, and the height of its centre [fraction of
         the figure's height].
     """
-    fig.draw_without_rendering()
+    if draw:
+        fig.draw_without_rendering()
     axes = [(k, ax) for k, ax in enumerate(fig.axes) if ax.get_visible()]
     labels = {k: _label_boxes(ax) for k, ax in axes}
     area = {k: ax.get_window_extent() for k, ax in axes}
@@ -520,7 +533,7 @@ def _overlaps(fig) -> list[tuple[int, int, float, float, float]]:
     return out
 
 
-def _separation_needed(fig) -> tuple[float, float, float, float]:
+def _separation_needed(fig, *, draw: bool = True) -> tuple[float, float, float, float]:
     """How much wider the gaps of `fig` must be [points]: (columns, rows, bottom, top).
 
     For each overlap of :func:`_overlaps`: panels side by side (their heights
@@ -537,7 +550,7 @@ def _separation_needed(fig) -> tuple[float, float, float, float]:
     def more(k, px):
         need[k] = max(need[k], px * to_pt + _GAP_MARGIN_PT)
 
-    for i, j, dx, dy, y in _overlaps(fig):
+    for i, j, dx, dy, y in _overlaps(fig, draw=draw):
         if i == FIGURE:
             more(3 if y > 0.5 else 2, dy)
             continue
@@ -602,12 +615,14 @@ def write_figure(fig, *paths: str | os.PathLike, force: bool = False,
         file of another kind (unless `force`), before anything is written.
     """
     check_output_files(paths, force=force)
+    # the tight box, measured once for every format (bbox_inches="tight" would draw the
+    # figure once more per format to measure it)
+    bbox = fig.get_tightbbox().padded(PAD_INCHES)
     for path in paths:
         buf = io.BytesIO()
         fmt = Path(path).suffix.lstrip(".").lower()
         extra = {"metadata": dict(png_text)} if png_text and fmt == "png" else {}
-        fig.savefig(buf, format=fmt, dpi=DPI, bbox_inches="tight", pad_inches=PAD_INCHES,
-                    **extra)
+        fig.savefig(buf, format=fmt, dpi=DPI, bbox_inches=bbox, **extra)
         atomic_write(path, buf.getvalue())
     return [str(p) for p in paths]
 
@@ -631,7 +646,7 @@ def save_figure(fig, folder: str | os.PathLike, name: str, *, force: bool = Fals
         As :func:`write_figure`, or when `folder` cannot be made.
     """
     fit_text_to_print(fig)
-    problems = layout_problems(fig)
+    problems = layout_problems(fig, draw=False)  # the fit ends on a drawn, checked layout
     if problems:
         raise CrowdedFigureError(f"figure {name!r} is crowded at print size: "
                                  + "; ".join(problems))
@@ -659,7 +674,7 @@ def _label_boxes(ax) -> list:
             if isinstance(t, Text) and t.get_visible() and t.get_text().strip()]
 
 
-def crowded_axes(fig) -> list[tuple[int, int, int]]:
+def crowded_axes(fig, *, draw: bool = True) -> list[tuple[int, int, int]]:
     """The pairs of panels of `fig` that print over each other, as laid out now.
 
     A pair is crowded when a label of one (a tick label, an axis label or the title)
@@ -671,6 +686,9 @@ def crowded_axes(fig) -> list[tuple[int, int, int]]:
     Parameters
     ----------
     fig : matplotlib.figure.Figure
+    draw : bool
+        Lay the figure out first (default); False where it was drawn since its last
+        change.
 
     Returns
     -------
@@ -680,6 +698,6 @@ def crowded_axes(fig) -> list[tuple[int, int, int]]:
         overlapping (label, label or area) pairs, worst first.
     """
     counts: dict[tuple[int, int], int] = {}
-    for i, j, *_ in _overlaps(fig):
+    for i, j, *_ in _overlaps(fig, draw=draw):
         counts[i, j] = counts.get((i, j), 0) + 1
     return sorted(((i, j, n) for (i, j), n in counts.items()), key=lambda x: -x[2])
