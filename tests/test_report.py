@@ -198,6 +198,21 @@ def test_every_figure_referenced_exists(built_report):
         assert (out / p).is_file(), p
 
 
+def test_every_figure_passed_the_layout_check(built_report):
+    """Each PNG the report shows carries save_figure's record that nothing in it is crowded
+    (a figure that bypassed save_figure, or an older file, has none)."""
+    from PIL import Image
+
+    from sourceseek.report import figsave
+
+    _, out = built_report
+    pngs = re.findall(r"\]\((figures/[^)]+\.png)\)", (out / "report.md").read_text())
+    assert pngs
+    for p in pngs:
+        with Image.open(out / p) as im:
+            assert im.text.get(figsave.LAYOUT_KEY) == figsave.LAYOUT_CHECKED, p
+
+
 @pytest.mark.skipif(not shutil.which("pdftotext"), reason="pdftotext (poppler-utils) missing")
 def test_pdf_has_the_expected_sections(built_report):
     summary, out = built_report
