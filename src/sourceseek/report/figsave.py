@@ -588,7 +588,7 @@ def _panel_name(fig, k: int) -> str:
 
 
 def write_figure(fig, *paths: str | os.PathLike, force: bool = False,
-                 png_text: dict[str, str] | None = None) -> list[str]:
+                 png_text: dict[str, str] | None = None, _drawn: bool = False) -> list[str]:
     """Write `fig` to each of `paths`, in the format each suffix names.
 
     Parameters
@@ -601,6 +601,9 @@ def write_figure(fig, *paths: str | os.PathLike, force: bool = False,
         Overwrite a file of another kind (the CLI's ``--force``).
     png_text : dict of str to str, optional
         Text entries written into each PNG file (its metadata).
+    _drawn : bool
+        Internal (:func:`save_figure`): the figure was drawn since its last change, so
+        its layout is not drawn once more before its tight box is measured.
 
     Returns
     -------
@@ -617,13 +620,23 @@ def write_figure(fig, *paths: str | os.PathLike, force: bool = False,
     check_output_files(paths, force=force)
     # the tight box, measured once for every format (bbox_inches="tight" would draw the
     # figure once more per format to measure it)
+    if not _drawn:
+        fig.draw_without_rendering()  # the layout as it will print (its engine run once)
     bbox = fig.get_tightbbox().padded(PAD_INCHES)
-    for path in paths:
-        buf = io.BytesIO()
-        fmt = Path(path).suffix.lstrip(".").lower()
-        extra = {"metadata": dict(png_text)} if png_text and fmt == "png" else {}
-        fig.savefig(buf, format=fmt, dpi=DPI, bbox_inches=bbox, **extra)
-        atomic_write(path, buf.getvalue())
+    # with the layout made, the engine is set aside while the files are written: savefig
+    # would otherwise draw the figure once more per format before drawing it for real
+    engine = fig.get_layout_engine()
+    fig.set_layout_engine(None)
+    try:
+        for path in paths:
+            buf = io.BytesIO()
+            fmt = Path(path).suffix.lstrip(".").lower()
+            extra = {"metadata": dict(png_text)} if png_text and fmt == "png" else {}
+            fig.savefig(buf, format=fmt, dpi=DPI, bbox_inches=bbox, **extra)
+            atomic_write(path, buf.getvalue())
+    finally:
+        if engine is not None:
+            fig.set_layout_engine(engine)
     return [str(p) for p in paths]
 
 
@@ -655,7 +668,7 @@ def save_figure(fig, folder: str | os.PathLike, name: str, *, force: bool = Fals
     except OSError as exc:
         raise SourceseekError(f"cannot create {folder}: {exc.strerror or exc}") from None
     return write_figure(fig, *figure_paths(folder, name), force=force,
-                        png_text={LAYOUT_KEY: LAYOUT_CHECKED})
+                        png_text={LAYOUT_KEY: LAYOUT_CHECKED}, _drawn=True)
 
 
 def _label_boxes(ax) -> list:
