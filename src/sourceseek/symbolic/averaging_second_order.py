@@ -568,7 +568,26 @@ def second_order_locked_model(fld: Field | None = None,
 
 
 def fixed_values(fld: Field, values: Mapping[str, float]) -> tuple[tuple[str, float], ...]:
-    """The parameters to fix, (name, float) sorted by name; checked."""
+    """The parameters a fixed-parameter derivation fixes, checked.
+
+    Parameters
+    ----------
+    fld : Field
+        The potential (its parameters, with their defaults, are fixed too).
+    values : mapping of str to float
+        Values by name: ``k1, k2, a, h, C_z1, C_z2`` and any field parameter (default:
+        the field's); other names (``omega0``, initial states) are ignored.
+
+    Returns
+    -------
+    tuple of (str, float)
+        ``(name, value)`` sorted by name: the key of the derivation.
+
+    Raises
+    ------
+    ValueError
+        If a parameter has no value, or its value is not a finite number.
+    """
     import math
 
     names = [q.name for q in (k1, k2, a, h, C1, C2)]
