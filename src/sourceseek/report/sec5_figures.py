@@ -25,6 +25,7 @@ from typing import Any, Literal
 import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from sourceseek.core.readings import Reading
 from sourceseek.report.document import Num, joined
@@ -93,7 +94,8 @@ def path_axes(ax, runs: Sequence[Mapping], *, title: str = "", source=(0.0, 0.0)
     runs : sequence of mapping
         Run dictionaries (``ic``, ``status``, ``failure_time`` and ``trace``
         with ``z1``, ``z2``); a failed run is marked at its start with the
-        cause and time (the note runs from the start towards the source).
+        cause and time (the note runs from the start towards the source, below it or,
+        every other failed run, above it; the data limits keep room for it).
     title : str
         Axes title.
     source : sequence of float
@@ -104,6 +106,7 @@ def path_axes(ax, runs: Sequence[Mapping], *, title: str = "", source=(0.0, 0.0)
     xlabel : bool
         Label the x axis (a panel with one below it need not).
     """
+    notes = []  # (z1, z2, below) of each failure's note
     for i, r in enumerate(runs):
         c = _COLORS[i % len(_COLORS)]
         z10, z20 = r["ic"][0], r["ic"][1]
@@ -116,15 +119,24 @@ def path_axes(ax, runs: Sequence[Mapping], *, title: str = "", source=(0.0, 0.0)
             ft = r.get("failure_time")
             when = f"\nt = {ft:.3g} s" if ft is not None else ""  # two short lines: narrow
             right = z10 > source[0]  # the note runs towards the source, not off the panel
+            below = i % 2 == 0  # every other note above its start: two notes stay apart
             ax.annotate(f"{r['status']}{when}", (z10, z20), fontsize=6, color=c,
-                        xytext=(-3 if right else 3, -8), textcoords="offset points",
-                        ha="right" if right else "left")
+                        xytext=(-3 if right else 3, -5 if below else 5),
+                        textcoords="offset points", ha="right" if right else "left",
+                        va="top" if below else "bottom")
+            notes.append((z10, z20, below))
+    if notes:  # room in the data limits for the notes (two lines), inside the panel
+        span = max(max(abs(r["ic"][0] - source[0]), abs(r["ic"][1] - source[1])) for r in runs)
+        ax.update_datalim([(z1, z2 + (-0.45 if below else 0.45) * span)
+                           for z1, z2, below in notes])
     ax.plot(*source, "*", color="k", ms=8)
     if xlabel:
         ax.set_xlabel("z1 [m]", fontsize=7)
     if ylabel:
         ax.set_ylabel(f"{ylabel}\nz2 [m]" if isinstance(ylabel, str) else "z2 [m]", fontsize=7)
     ax.tick_params(labelsize=6)
+    # a few round ticks: a panel widened to its aspect would otherwise get labels edge to edge
+    ax.xaxis.set_major_locator(MaxNLocator(nbins=4, steps=[1, 2, 2.5, 5, 10]))
     ax.set_aspect("equal", adjustable="datalim")
     if title:
         ax.set_title(title, fontsize=7)
@@ -170,7 +182,7 @@ def time_axes(ax, runs: Sequence[Mapping], labels: Sequence[str], which: str, *,
 
 def box_axes(ax, groups: Sequence[Sequence[float | None]], labels: Sequence[str], *,
              horizon: float, xlabel: str, title: str = "") -> None:
-    """Boxplots of T_s per group; runs that never arrived are counted above each box.
+    """Boxplots of T_s per group; runs that never arrived are counted above each box (red).
 
     Parameters
     ----------
@@ -198,10 +210,13 @@ def box_axes(ax, groups: Sequence[Sequence[float | None]], labels: Sequence[str]
         ax.set_yscale("log")
         plain_log_ticks(ax.yaxis)  # 0.1, 10, 100: no superscripts set large at print size
     ax.axhline(horizon, ls="--", color="grey", lw=0.6)
-    top = ax.get_ylim()[1]
-    for i, m in enumerate(missing, start=1):
-        if m:
-            ax.text(i, top, f"{m} not\nreached", ha="center", va="top", fontsize=5, color="C3")
+    if any(missing):  # a band above the boxes and the horizon for the counts: one short
+        lo, hi = ax.get_ylim()  # number each, which a narrow panel's columns hold
+        top = hi * (hi / lo) ** 0.18 if ax.get_yscale() == "log" else hi + 0.15 * (hi - lo)
+        ax.set_ylim(lo, top)
+        for i, m in enumerate(missing, start=1):
+            if m:
+                ax.text(i, top, f"{m}", ha="center", va="top", fontsize=6, color="C3")
     ax.set_xlabel(xlabel, fontsize=7)
     ax.set_ylabel("T_s [s]", fontsize=7)
     ax.tick_params(labelsize=6)
@@ -515,11 +530,13 @@ def draw_omega0_paths(data: dict) -> Figure:
         for i, s in enumerate(data["sets"]):
             recs = [data["records"][lab, i, j] for j in range(len(data["ics"]))]
             path_axes(axes[r][i], R.run_dicts(recs), xlabel=r == rows - 1,
-                      ylabel=names[r] if i == 0 else True,
-                      title=(f"\u03c9\u2080 = {s['omega0']:g} rad/s\nt = {s['T']:g} s"
+                      ylabel=names[r] if i == 0 else False,  # a row's first panel says it
+                      title=(f"\u03c9\u2080 = {s['omega0']:g}\nt = {s['T']:g} s"
                              if r == 0 else ""))
-    if shared:
-        fig.suptitle(f"every row: {shared}", fontsize=8)
+    # the unit of the columns' omega0 once, in the figure's title: a title of the narrow
+    # panels fits on two short lines
+    fig.suptitle("\u03c9\u2080 in rad/s" + (f"; every row: {shared}" if shared else ""),
+                 fontsize=8)
     fig.tight_layout()
     return fig
 
@@ -596,16 +613,21 @@ def box_w(name: str, quick: bool) -> dict:
 def draw_box_w(data: dict) -> Figure:
     """One panel per reading: T_s (first entry) per omega0."""
     labs = list(data["by_reading"])
-    cols = 2
+    cols = 2 if len(labs) > 1 else 1
     rows = (len(labs) + 1) // 2
     fig, axes = grid(rows, cols, width=3.6, height=2.8)
+    readings = [dict(kv.split("=") for kv in lab.split(", ")) for lab in labs]
+    # a panel's title: what tells its reading from the others; what they share, the
+    # figure's title (one line a panel)
+    names, shared = _row_names(readings) if len(labs) > 1 else ([_reading_short(readings[0])], "")
     for k, lab in enumerate(labs):
         box_axes(axes[k // cols][k % cols], data["by_reading"][lab],
                  [f"{w:g}" for w in data["omega0"]], horizon=data["horizon"],
-                 xlabel="omega0 [rad/s]", title=_reading_short(dict(
-                     kv.split("=") for kv in lab.split(", "))))
+                 xlabel="\u03c9\u2080 [rad/s]", title=names[k])
     for k in range(len(labs), rows * cols):
         axes[k // cols][k % cols].set_visible(False)
+    if shared:
+        fig.suptitle(f"every panel: {shared}", fontsize=8)
     fig.tight_layout()
     return fig
 
@@ -668,7 +690,8 @@ def boxplot_k_caption(res: dict, key: str) -> list:
                       ", " if j < len(p["values"]) - 1 else ""]
         parts += [" (chosen here: the paper does not give them), ", f"{p['fixed']} = ",
                   Num(f"{key}.panels.{i}.fixed_value", p["fixed_value"], "g"), ";"]
-    parts += [" rows: the readings of grad_perp.", quick]
+    parts += [" rows: the readings of grad_perp; runs that never reach the ball are counted "
+              "above the boxes, in red.", quick]
     return parts
 
 
@@ -711,5 +734,5 @@ def box_w_caption(res: dict, key: str) -> list:
               Num(f"{key}.k1", res["k1"], "g"), ", k2 = ", Num(f"{key}.k2", res["k2"], "g"),
               ", horizon ", Num(f"{key}.horizon", res["horizon"], "g", "s"),
               "; one panel per reading (runs that never reach the ball, or fail, are "
-              "counted above the boxes).", quick]
+              "counted above the boxes, in red).", quick]
     return parts

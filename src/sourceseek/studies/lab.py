@@ -784,22 +784,27 @@ def figure_boxplots(result: LabResult):
     from matplotlib.figure import Figure
 
     keys = list(result.runs)
-    fig = Figure(figsize=(9, 3.8))
+    esc = result.law == "esc"
+    # sized for the report's print width (about 5.2 in): two panels side by side
+    fig = Figure(figsize=(5.2, 3.0))
     ax1, ax2 = fig.subplots(1, 2)
     ts, labels = [], []
     for k in keys:
         x = np.asarray(result.runs[k]["Ts"], dtype=float)
         ts.append(x[np.isfinite(x)])
-        labels.append(f"{k.replace('omega0=', '')}\n({int(np.isfinite(x).sum())}/{x.size})")
+        labels.append(f"{k.replace('omega0=', '')}\n{int(np.isfinite(x).sum())}/{x.size}")
     ax1.boxplot([x if x.size else [np.nan] for x in ts], tick_labels=labels)
-    ax1.set_ylabel("T_s [s]")
-    ax1.set_xlabel("omega0 [rad/s] (runs reaching 20%)" if result.law == "esc" else "law")
+    ax1.set_ylabel("T_s [s]", fontsize=8)
+    ax1.set_xlabel("\u03c9\u2080 [rad/s]\nruns within 20%" if esc else "law\nruns within 20%",
+                   fontsize=8)
     ax2.boxplot([np.asarray(result.runs[k]["final_distance"], dtype=float) for k in keys],
                 tick_labels=[k.replace("omega0=", "") for k in keys])
     ax2.axhline(FAN_FIT.d_min, color="0.5", lw=0.8, ls="--")
-    ax2.set_ylabel("final distance to the fan [m]")
-    ax2.set_xlabel("omega0 [rad/s]" if result.law == "esc" else "law")
-    fig.suptitle(f"{result.law} law on the sensors, fan field, seed {result.seed}", fontsize=10)
+    ax2.set_ylabel("final distance [m]", fontsize=8)
+    ax2.set_xlabel("\u03c9\u2080 [rad/s]" if esc else "law", fontsize=8)
+    for ax in (ax1, ax2):
+        ax.tick_params(labelsize=8)
+    fig.suptitle(f"{result.law} law on the sensors, fan field, seed {result.seed}", fontsize=9)
     fig.tight_layout()
     return fig
 
@@ -824,8 +829,11 @@ def figure_trajectories(result: LabResult, *, max_runs: int = 8, fit: FanFit = F
     from matplotlib.patches import Circle
 
     keys = list(result.batches)
-    fig = Figure(figsize=(3.4 * len(keys), 3.6))
-    axes = fig.subplots(1, len(keys), squeeze=False)
+    n = len(keys)
+    cols = min(2, n)  # the report prints it about 5.2 in wide: two maps a row
+    rows = int(math.ceil(n / cols))
+    fig = Figure(figsize=(5.2, min(4.9, 2.45 * rows + 0.1) if cols == 2 else 3.0))
+    axes = fig.subplots(rows, cols, squeeze=False, sharex=True, sharey=True)
     L = result.region.d_hi + 0.5
     g = np.linspace(-L, L, 241)
     Z1, Z2 = np.meshgrid(g, g)
@@ -834,20 +842,28 @@ def figure_trajectories(result: LabResult, *, max_runs: int = 8, fit: FanFit = F
     ok = dist >= fit.d_min
     V[ok] = np.asarray(fan_functions(fit)["J"](Z1[ok], Z2[ok]), dtype=float)
     an = analyze_fan(fit)
-    for ax, k in zip(axes[0], keys, strict=True):
+    flat = axes.ravel()
+    for i, (ax, k) in enumerate(zip(flat, keys, strict=False)):
         b = result.batches[k]
         ax.contourf(Z1, Z2, V, levels=20, cmap="viridis", alpha=0.6)
         for c in an.active_critical:
             ax.add_patch(Circle(fit.center, c.d, fill=False, ls="--",
-                                    color="w" if c.kind == "maximum" else "0.3", lw=0.8))
+                                color="w" if c.kind == "maximum" else "0.3", lw=0.8))
         for j in range(min(max_runs, b.z1.shape[1])):
             ax.plot(b.z1[:, j], b.z2[:, j], lw=0.6)
             ax.plot(b.z1[0, j], b.z2[0, j], "k.", ms=3)
         ax.set_aspect("equal")
         ax.set_xlim(-L, L)
         ax.set_ylim(-L, L)
-        ax.set_title(k, fontsize=9)
-        ax.set_xlabel("z1 [m]")
-    axes[0][0].set_ylabel("z2 [m]")
+        om = k.replace("omega0=", "")
+        ax.set_title(f"\u03c9\u2080 = {om} rad/s" if om != k else k, fontsize=8)
+        ax.tick_params(labelsize=8)
+        if i // cols == rows - 1 or i + cols >= n:
+            ax.set_xlabel("z1 [m]", fontsize=8)
+            ax.tick_params(labelbottom=True)
+        if i % cols == 0:
+            ax.set_ylabel("z2 [m]", fontsize=8)
+    for ax in flat[n:]:
+        ax.set_visible(False)
     fig.tight_layout()
     return fig

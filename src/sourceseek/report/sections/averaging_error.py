@@ -21,6 +21,7 @@ References
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -134,14 +135,21 @@ def run(*, quick: bool = False, precomputed: dict | None = None) -> dict:
     return out
 
 
-def _trajectory_figure(res, figures_dir, name):
+def trajectory_figure(res):
+    """The paths of the full loop and of the averaged models at the lowest and highest omega0.
+
+    One panel per frequency, sized for the report's print width (about 5.2 in); one
+    legend below the panels, clear of the paths. `res` is an
+    :class:`~sourceseek.studies.averaging.AveragingErrorResult` (its ``curves``).
+    Returns a matplotlib Figure.
+    """
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(9, 3.6))
-    axes = fig.subplots(1, 2)
     ws = sorted(res.curves)
     pick = [ws[0], ws[-1]] if len(ws) > 1 else ws
-    for ax, w in zip(axes, pick, strict=False):
+    fig = Figure(figsize=(5.2, 3.3))
+    axes = np.atleast_1d(fig.subplots(1, len(pick), squeeze=False)).ravel()
+    for ax, w in zip(axes, pick, strict=True):
         c = res.curves[w]
         ax.plot(c["zbar"][:, 0], c["zbar"][:, 1], "k-", lw=1.2, label="full loop, 1-period average")
         if "paper" in c:
@@ -152,13 +160,21 @@ def _trajectory_figure(res, figures_dir, name):
         if "locked2" in c:
             ax.plot(c["locked2"][:, 0], c["locked2"][:, 1], "g-.", lw=1.0,
                     label="second-order locked (moving average)")
-        ax.plot([0], [0], "k*", ms=8)
-        ax.set_title(rf"$\omega_0$ = {w:g} rad/s")
-        ax.set_xlabel("z1 [m]")
-        ax.set_ylabel("z2 [m]")
+        ax.plot([0], [0], "k*", ms=8, label="source")
+        ax.set_title(f"\u03c9\u2080 = {w:g} rad/s", fontsize=8)  # no mathtext: no small script
+        ax.set_xlabel("z1 [m]", fontsize=8)
+        ax.set_ylabel("z2 [m]", fontsize=8)
+        ax.tick_params(labelsize=8)
         ax.set_aspect("equal", adjustable="datalim")
-    axes[0].legend(fontsize=7)
-    save_figure(fig, figures_dir, name)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, frameon=False)
+    rows = int(math.ceil(len(labels) / 2))
+    fig.tight_layout(rect=(0, min(0.5, (0.17 * rows + 0.05) / 3.3), 1, 1))
+    return fig
+
+
+def _trajectory_figure(res, figures_dir, name):
+    save_figure(trajectory_figure(res), figures_dir, name)
     return f"figures/{name}"
 
 

@@ -202,35 +202,84 @@ def basins_figure(res, *, maps=None):
     return fig
 
 
+#: Line styles of the readings in :func:`fractions_figure` (colour, dash, marker), in order:
+#: readings whose curves coincide stay apart by their dash and marker.
+_READING_STYLES = (("tab:blue", "-", "o"), ("tab:orange", "--", "s"),
+                   ("tab:green", ":", "^"), ("tab:red", "-.", "v"))
+
+
 def fractions_figure(res):
-    """Fraction converged against distance (per map) and against omega0 (per reading)."""
+    """Fraction converged against distance (per map) and against omega0 (per reading).
+
+    Left: one small panel per frequency (shared axes), one curve per reading in it;
+    right: the fraction of each map against omega0, one curve per reading. A reading
+    keeps its colour, dash and marker in every panel, so one legend (below the panels)
+    names them all. Returns a matplotlib Figure, about 5.2 in wide (the report's print
+    width).
+    """
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(5.2, 3.6))  # the report prints it about 5.2 in wide
-    ax1, ax2 = fig.subplots(1, 2)
-    groups: dict[str, list] = {}
+    groups = map_groups(res)
+    keys: list[str] = []
     for m in res.maps:
-        ax1.plot(m.distances, m.fraction_by_distance(), lw=1, label=_fig_label(m))
         key = _fig_label(m).split(", ", 1)[-1]
-        groups.setdefault(key, []).append((m.omega0, m.fraction_converged))
-    ax1.set_xlabel("distance [m]", fontsize=8)
-    ax1.set_ylabel("fraction converged", fontsize=8)
-    for key, pts in groups.items():
-        pts = sorted(pts)
-        ax2.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=key)
-    ax2.set_xscale("log")
-    omegas = sorted({p[0] for pts in groups.values() for p in pts})
-    ax2.set_xticks(omegas, [f"{w:g}" for w in omegas])  # plain labels: no small exponents
-    ax2.minorticks_off()
+        if key not in keys:
+            keys.append(key)
+    style = {k: _READING_STYLES[i % len(_READING_STYLES)] for i, k in enumerate(keys)}
+    n = len(groups)
+    cols = 1 if n == 1 else 2  # small panels of the distance, two a row
+    rows = int(math.ceil(n / cols))
+    leg_rows = int(math.ceil(len(keys) / 2))
+    height = max(2.4, 1.5 * rows + 0.6) + 0.17 * (leg_rows + 1)
+    fig = Figure(figsize=(5.2, height))  # the report prints it about 5.2 in wide
+    gs = fig.add_gridspec(rows, cols + 1, width_ratios=[1.0] * cols + [1.2])
+    first = None
+    dist_axes = []
+    for j, (w, ms) in enumerate(groups):
+        ax = fig.add_subplot(gs[j // cols, j % cols], sharex=first, sharey=first)
+        first = first or ax
+        dist_axes.append(ax)
+        for m in ms:
+            c, ls, _ = style[_fig_label(m).split(", ", 1)[-1]]
+            ax.plot(m.distances, m.fraction_by_distance(), color=c, ls=ls, lw=1.2)
+        ax.set_title(f"\u03c9\u2080 = {w:g} rad/s" if w is not None else ms[0].law, fontsize=8)
+        ax.tick_params(labelsize=8)
+        if j // cols < rows - 1 and j + cols < n:
+            ax.tick_params(labelbottom=False)
+        else:
+            ax.set_xlabel("distance [m]", fontsize=8)
+        if j % cols:
+            ax.tick_params(labelleft=False)
+        else:
+            ax.set_ylabel("fraction converged", fontsize=8)
+    first.set_ylim(-0.05, 1.05)
+    first.set_yticks([0, 0.5, 1], ["0", "0.5", "1"])
+    ax2 = fig.add_subplot(gs[:, cols:])
+    pts: dict[str, list] = {k: [] for k in keys}
+    for m in res.maps:
+        pts[_fig_label(m).split(", ", 1)[-1]].append((m.omega0, m.fraction_converged))
+    handles = []
+    for key in keys:
+        c, ls, mk = style[key]
+        p = sorted(pts[key])
+        handles += ax2.plot([q[0] for q in p], [q[1] for q in p], color=c, ls=ls, marker=mk,
+                            ms=5, mfc="none", lw=1.2, label=key)
+    omegas = sorted({q[0] for p in pts.values() for q in p if q[0] is not None})
+    if omegas:
+        ax2.set_xscale("log")
+        ax2.set_xticks(omegas, [f"{w:g}" for w in omegas])  # plain labels: no small exponents
+        ax2.minorticks_off()
+        if len(omegas) == 1:  # one frequency: a decade around it
+            ax2.set_xlim(omegas[0] / 3.0, omegas[0] * 3.0)
+    ax2.set_ylim(-0.05, 1.05)
+    ax2.set_yticks([0, 0.5, 1], ["0", "0.5", "1"])
     ax2.set_xlabel("\u03c9\u2080 [rad/s]", fontsize=8)
     ax2.set_ylabel("fraction of the map", fontsize=8)
-    for ax in (ax1, ax2):
-        ax.tick_params(labelsize=8)
-    h1, l1 = ax1.get_legend_handles_labels()
-    h2, l2 = ax2.get_legend_handles_labels()
-    fig.legend(h1 + h2, l1 + l2, loc="lower center", ncol=1, fontsize=8, frameon=False)
-    rows = len(l1) + len(l2)
-    fig.tight_layout(rect=(0, min(0.6, (0.17 * rows + 0.05) / 3.6), 1, 1))
+    ax2.set_title("whole map", fontsize=8)
+    ax2.tick_params(labelsize=8)
+    fig.legend(handles, keys, loc="lower center", ncol=2, fontsize=8, frameon=False,
+               title="washout, dither", title_fontsize=8)
+    fig.tight_layout(rect=(0, min(0.5, (0.17 * (leg_rows + 1) + 0.05) / height), 1, 1))
     return fig
 
 
@@ -330,8 +379,10 @@ def report_section(ctx):
               caption="One row per map; the edge is bisected along each ray; q(0) is defined "
                       "in the text below."),
         Figure("figures/basins_fractions", [
-            "Fraction converged against the distance (left, per map) and against ",
-            Math(r"\omega_0"), " (right, per reading)."]),
+            "Fraction converged against the distance (left: one panel per ",
+            Math(r"\omega_0"), ", one curve per reading) and fraction of each map against ",
+            Math(r"\omega_0"), " (right, per reading); a reading has the same line in every "
+            "panel."]),
         *_edge_scaling(esc, R["esc"], Para, Math, Num),
     ]
     # the paper's escape, located
@@ -580,7 +631,8 @@ def main(argv: list[str] | None = None) -> int:
     res = run(quick=args.quick)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    save_figure(basins_figure(res["esc"]), out, "basins_esc")
+    for j, (_, ms) in enumerate(map_groups(res["esc"])):  # one figure per frequency
+        save_figure(basins_figure(res["esc"], maps=ms), out, _group_file(j))
     save_figure(fractions_figure(res["esc"]), out, "basins_fractions")
     save_figure(basins_figure(res["gradient"]), out, "basins_gradient")
     data = {k: v.to_dict() for k, v in res.items()}

@@ -33,6 +33,7 @@ from sourceseek.core.params import (
 from sourceseek.core.readings import Reading
 from sourceseek.report.build import Section, SectionContext
 from sourceseek.report.figsave import save_figure
+from sourceseek.report.plots import plain_log_ticks
 from sourceseek.report.sections import script_arguments, washout_filter
 from sourceseek.report.templates import render_template
 from sourceseek.studies import drive as D
@@ -314,7 +315,7 @@ def plot_study(study: dict, out_dir: str | Path, *, force: bool = False) -> list
     fig.tight_layout()
     save_figure(fig, out_dir, "drive_washout_bode", force=force)
     # wheel speeds
-    fig = Figure(figsize=(6.4, 4.2))
+    fig = Figure(figsize=(5.2, 4.0))  # the report prints it about 5.2 in wide
     ax = fig.subplots()
     dem = [study["wheel_demand"][k] for k in keys]
     ok = [d is not None for d in dem]
@@ -330,10 +331,15 @@ def plot_study(study: dict, out_dir: str | Path, *, force: bool = False) -> list
                label="no-load speed (assumed)")
     for w, c in zip(oms, conv, strict=True):
         ax.axvline(w, color="tab:green" if c else "tab:red", lw=0.4, alpha=0.6)
-    ax.set_xlabel("omega0 [rad/s] (green: converges through the drive, red: does not)")
-    ax.set_ylabel("wheel speed [rad/s]")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
+    plain_log_ticks(ax.xaxis)
+    plain_log_ticks(ax.yaxis)
+    ax.set_xlabel("\u03c9\u2080 [rad/s] (green: converges through the drive, red: does not)",
+                  fontsize=8)
+    ax.set_ylabel("wheel speed [rad/s]", fontsize=8)
+    ax.tick_params(which="both", labelsize=8)
+    handles_, labels_ = ax.get_legend_handles_labels()
+    fig.legend(handles_, labels_, loc="lower center", ncol=2, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, (0.17 * 3 + 0.05) / 4.0, 1, 1))
     save_figure(fig, out_dir, "drive_wheel_speeds", force=force)
     # wheel loop Bode
     dv = D.NexusDrive(wheel_speed_no_load=study["drive"]["wheel_speed_no_load"],
@@ -358,7 +364,7 @@ def plot_study(study: dict, out_dir: str | Path, *, force: bool = False) -> list
     picks = [oms[0]]
     failed = [w for w, c in zip(oms, conv, strict=True) if not c]
     picks.append(failed[0] if failed else oms[-1])
-    fig = Figure(figsize=(6.4 * len(picks) / 1.6, 4.0))
+    fig = Figure(figsize=(5.2 * len(picks) / 2, 3.2))  # printed about 5.2 in wide
     axes = fig.subplots(1, len(picks))
     for ax, w in zip(np.atleast_1d(axes), picks, strict=True):
         st = study_setup.resolve_setup("esc", study["field"], params=study["params"],
@@ -375,11 +381,17 @@ def plot_study(study: dict, out_dir: str | Path, *, force: bool = False) -> list
         ax.plot(*study["source"], "k*", ms=9)
         ax.plot(study["ic"][0], study["ic"][1], "ko", ms=4)
         ax.set_aspect("equal", adjustable="datalim")
-        ax.set_title(f"omega0 = {w:g} rad/s")
-        ax.set_xlabel("z1 [m]")
-        ax.set_ylabel("z2 [m]")
-        ax.legend(fontsize=7)
-    fig.tight_layout()
+        ax.set_title(f"\u03c9\u2080 = {w:g} rad/s", fontsize=8)
+        ax.set_xlabel("z1 [m]", fontsize=8)
+        ax.set_ylabel("z2 [m]", fontsize=8)
+        ax.tick_params(which="both", labelsize=8)
+    handles: dict = {}
+    for ax in np.atleast_1d(axes):  # one legend below the panels, clear of the paths
+        for hd, lb in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(lb, hd)
+    fig.legend(list(handles.values()), list(handles), loc="lower center", ncol=2, fontsize=8,
+               frameon=False)
+    fig.tight_layout(rect=(0, 0.25 / 3.2, 1, 1))
     save_figure(fig, out_dir, "drive_trajectories", force=force)
     return ["drive_washout_bode", "drive_wheel_speeds", "drive_wheel_loop", "drive_trajectories"]
 
@@ -394,20 +406,26 @@ def figure_settling(res: dict):
 
     study = res["study"]
     oms = study["omega0"]
-    fig = Figure(figsize=(6.4, 4.2))
+    n = 1 + len(res["sensitivity"])
+    height = 2.6 + 0.17 * (n + 1)
+    fig = Figure(figsize=(5.2, height))  # the report prints it about 5.2 in wide
     ax = fig.subplots()
     ax.semilogx(oms, [study["runs"][f"{w:g}"]["ideal"].get("T_s_first_entry", float("nan"))
                       for w in oms], "ko-", label="ideal unicycle")
     for s in res["sensitivity"]:
         ws = [float(k) for k in s["T_s_first_entry"]]
         ax.semilogx(ws, list(s["T_s_first_entry"].values()), "o-", ms=3,
-                    label=f"through the drive, no-load {s['wheel_speed_no_load']:.3g} rad/s "
-                          f"(yaw limit {s['yaw_rate_limit']:.3g})")
+                    label=f"through the drive: no-load {s['wheel_speed_no_load']:.3g} rad/s, "
+                          f"yaw limit {s['yaw_rate_limit']:.3g} rad/s")
     ax.axvline(NEXUS_DITHER_LIMIT, color="grey", ls=":", lw=0.8)
-    ax.set_xlabel("omega0 [rad/s] (dotted: the paper's 2 rad/s)")
-    ax.set_ylabel("T_s, first entry [s] (missing: not reached)")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
+    plain_log_ticks(ax.xaxis)
+    ax.set_xlabel("\u03c9\u2080 [rad/s] (dotted: the paper's 2 rad/s)", fontsize=8)
+    ax.set_ylabel("T_s, first entry [s]", fontsize=8)
+    ax.tick_params(which="both", labelsize=8)
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=1, fontsize=8, frameon=False,
+               title="a missing point: T_s not reached", title_fontsize=8)
+    fig.tight_layout(rect=(0, min(0.5, (0.17 * (n + 1) + 0.05) / height), 1, 1))
     return fig
 
 

@@ -96,7 +96,15 @@ def figure_trajectories(res):
     from matplotlib.figure import Figure
 
     nf, nl = len(res.fields), len(res.laws)
-    fig = Figure(figsize=(2.4 * nl, 2.4 * nf))
+    side = min(1.6, (5.2 - 0.6) / nl)  # square panels, the report prints it about 5.2 in wide
+    # a law without admissible gains on every field says so in its column's title, one
+    # without them on some fields under those panels (the starts stay in view)
+    nowhere = {law for law in res.laws
+               if all(res.trajectories.get(f, {}).get(law) is None for f in res.fields)}
+    some = any(res.trajectories.get(f, {}).get(law) is None for f in res.fields
+               for law in res.laws if law not in nowhere)
+    fig = Figure(figsize=(5.2, min(4.9, nf * (side + (0.5 if some else 0.2))
+                                   + (0.55 if nowhere else 0.3))))
     axes = np.atleast_2d(fig.subplots(nf, nl, squeeze=False))
     for i, f in enumerate(res.fields):
         tr = res.trajectories.get(f, {})
@@ -118,12 +126,12 @@ def figure_trajectories(res):
             ax.set_xticks([])
             ax.set_yticks([])
             if i == 0:
-                ax.set_title(_LABEL.get(law, law), fontsize=9)
+                ax.set_title(_LABEL.get(law, law) + ("\n(no gains\nadmissible)"
+                                                     if law in nowhere else ""), fontsize=8)
             if j == 0:
                 ax.set_ylabel(f"{f}\n(box {2 * lim:.2g} m)", fontsize=8)
-            if runs is None:
-                ax.text(0.5, 0.5, "no admissible\ngains", transform=ax.transAxes, ha="center",
-                        va="center", fontsize=8)
+            if runs is None and law not in nowhere:
+                ax.set_xlabel("no admissible\ngains", fontsize=8)
     fig.tight_layout()
     return fig
 
@@ -133,7 +141,8 @@ def figure_metrics(res):
     import numpy as np
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(8.0, 6.6))
+    height = 4.6
+    fig = Figure(figsize=(5.2, height))  # the report prints it about 5.2 in wide
     axes = fig.subplots(3, 1, sharex=True)
     nl = len(res.laws)
     x = np.arange(len(res.fields))
@@ -151,9 +160,13 @@ def figure_metrics(res):
         if all(getattr(r, key) is None for r in res.results):
             ax.text(0.5, 0.5, "no value (nothing converged, or no admissible gains)",
                     transform=ax.transAxes, ha="center", va="center", fontsize=8)
+        ax.tick_params(labelsize=8)
     axes[-1].set_xticks(x, list(res.fields))
-    axes[0].legend(fontsize=7, ncol=3)
-    fig.tight_layout()
+    handles, labels = axes[0].get_legend_handles_labels()
+    ncol = min(3, nl)
+    fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
+    rows = -(-nl // ncol)
+    fig.tight_layout(rect=(0, min(0.5, (0.17 * rows + 0.05) / height), 1, 1))
     return fig
 
 
@@ -296,7 +309,9 @@ def report_section(ctx):
                      "against its paper, whose text could not be read."])]
     blocks += [Figure("figures/peer_comparison_paths", [
         "Evaluation runs of each tuned law (columns) on each field (rows): blue converged, red "
-        "not; dots the starts, star the source (script analysis/compare.py)."], "0.95"),
+        "not; dots the starts, star the source; a law with no admissible gains on a field "
+        "has no paths there (said above its column, or under the panel) (script "
+        "analysis/compare.py)."], "0.95"),
         Figure("figures/peer_comparison_metrics", [
             "Basin fraction, median final distance to the source and median settling time "
             "per field and law (no bar: no value)."])]
