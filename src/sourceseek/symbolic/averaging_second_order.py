@@ -61,6 +61,7 @@ References
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -229,7 +230,7 @@ class _Algebra:
         self.kappa = self.reduce(-self.from_expr(beta) * self.gen[C0])
         self.values = {self.b: 1 / beta, self.g: beta**2 / (beta**2 - 1),
                        **{e: 1 / (beta**2 - 1 + (k + 1) ** 2) for k, e in enumerate(self.e)}}
-        if sp.sympify(beta).is_Rational:
+        if isinstance(beta, sp.Rational):
             # fixed parameters: b, g and e_n are numbers, not generators
             for q, v in self.values.items():
                 self.gen[q] = self.from_expr(v)
@@ -434,22 +435,17 @@ class SecondOrderLockedModel:
         zhat = [sp.expand(x + r.subs(to_t) + l.subs(to_t) / w0)
                 for x, r, l in zip(self.states[:2], self.R0, self.lift, strict=True)]
         J = self.field.expr.subs({S.z1: zb1, S.z2: zb2}, simultaneous=True)
+        inputs: tuple = (k1, k2, a, h, C1, C2, w0, *self._fparams())
         if self.fixed:  # the fixed parameters are numbers in the equations, not inputs
-            J = J.xreplace(_fixed_subs(self.fixed))
-            return ClosedLoop(
-                name="esc_phase_locked_average_2_fixed", law="esc",
-                states=(*self.states, I1, I2), rhs=(*self.rhs_t(), *zhat), time=S.t,
-                parameters=(w0, ZB10, ZB20, ETAB0), field=self.field, reading=self.reading,
-                signals={"J": J},
-                initial_state=(ZB10, ZB20, ETAB0, sp.Integer(0), sp.Integer(0)),
-                labels=("eq:ESC_control_laws",))
+            J = J.xreplace(_fixed_subs(self.field, self.fixed))
+            inputs = (w0,)
         return ClosedLoop(
-            name="esc_phase_locked_average_2",
+            name="esc_phase_locked_average_2" + ("_fixed" if self.fixed else ""),
             law="esc",
             states=(*self.states, I1, I2),
             rhs=(*self.rhs_t(), *zhat),
             time=S.t,
-            parameters=(k1, k2, a, h, C1, C2, w0, *self._fparams(), ZB10, ZB20, ETAB0),
+            parameters=(*inputs, ZB10, ZB20, ETAB0),
             field=self.field,
             reading=self.reading,
             signals={"J": J},
@@ -588,8 +584,6 @@ def fixed_values(fld: Field, values: Mapping[str, float]) -> tuple[tuple[str, fl
     ValueError
         If a parameter has no value, or its value is not a finite number.
     """
-    import math
-
     names = [q.name for q in (k1, k2, a, h, C1, C2)]
     defaults = {q.name: v for q, v in fld.parameters.items()}
     out = []
@@ -607,14 +601,13 @@ def fixed_values(fld: Field, values: Mapping[str, float]) -> tuple[tuple[str, fl
     return tuple(out)
 
 
-def _fixed_subs(fixed: tuple[tuple[str, float], ...]) -> dict:
-    """{symbol: exact rational of the shortest decimal} for the fixed parameters."""
-    by_name = {q.name: q for q in (k1, k2, a, h, C1, C2)}
-    out = {}
-    for n, x in fixed:
-        q = by_name.get(n, sp.Symbol(n, real=True))
-        out[q] = sp.Rational(repr(x))
-    return out
+def _fixed_subs(fld: Field, fixed: tuple[tuple[str, float], ...]) -> dict:
+    """{symbol: exact rational of its shortest decimal} for the fixed parameters.
+
+    The symbols are those of `fld`'s loop: the gains and the field's own parameters.
+    """
+    by_name = {q.name: q for q in (k1, k2, a, h, C1, C2, *fld.parameters)}
+    return {by_name[n]: sp.Rational(repr(x)) for n, x in fixed}
 
 
 def _doubles(expr: sp.Expr) -> sp.Expr:
@@ -625,13 +618,12 @@ def _doubles(expr: sp.Expr) -> sp.Expr:
     expr = sp.expand(expr)
     if expr.is_Number or not expr.free_symbols:
         return sp.Float(float(sp.N(expr, 40)))
-    terms = sp.Add.make_args(expr)
     acc: dict = {}
-    for t in terms:
+    for t in sp.Add.make_args(expr):
         c, m = t.as_independent(*expr.free_symbols, as_Add=False)
         acc[m] = acc.get(m, sp.Integer(0)) + c
-    return sp.Add(*[sp.Float(float(sp.N(c, 40))) * m for m, c in acc.items()
-                    if sp.N(c, 40) != 0])
+    values = {m: float(sp.N(c, 40)) for m, c in acc.items()}
+    return sp.Add(*[sp.Float(v) * m for m, v in values.items() if v != 0.0])
 
 
 def _derive(pl: PhaseLockedModel,
@@ -639,9 +631,7 @@ def _derive(pl: PhaseLockedModel,
     sysd = locked_frame_system(pl.field, pl.reading, pl)
     deg = sp.Poly(pl.field.expr, S.z1, S.z2).total_degree()
     fparams = tuple(sorted(pl.field.parameters, key=lambda s: s.name))
-    subs = _fixed_subs(fixed) if fixed else {}
-    # the field's parameters may be stored with other assumptions: match them by name
-    subs.update({q: subs[s] for q in fparams for s in list(subs) if s.name == q.name})
+    subs = _fixed_subs(pl.field, fixed) if fixed else {}
     beta = pl.beta.xreplace(subs)
     if fixed and abs(beta) <= 1:
         raise ValueError(f"the heading does not lock at these parameters: |beta| = "
