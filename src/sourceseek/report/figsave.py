@@ -282,17 +282,24 @@ def _grow_for_small_panels(fig, max_height_in: float, *, draw: bool = True) -> b
     return True
 
 
-def _tick_boxes(axis) -> list:
-    """Window boxes of the tick labels `axis` draws (major and minor, in the view)."""
+def _drawn_ticklabels(axis, *, minor: bool) -> list:
+    """The tick labels `axis` draws: at ticks inside its view, visible and not empty.
+
+    The major ones, and with `minor` the minor ones too.
+    """
     lo, hi = sorted(axis.get_view_interval())
     tol = 1e-9 * max(1.0, abs(hi - lo))
-    boxes = []
-    for minor in (False, True):
-        locs = axis.get_minorticklocs() if minor else axis.get_majorticklocs()
-        boxes += [t.get_window_extent()
-                  for t, x in zip(axis.get_ticklabels(minor=minor), locs, strict=False)
-                  if lo - tol <= x <= hi + tol and t.get_visible() and t.get_text().strip()]
-    return boxes
+    out = []
+    for m in ((False, True) if minor else (False,)):
+        locs = axis.get_minorticklocs() if m else axis.get_majorticklocs()
+        out += [t for t, x in zip(axis.get_ticklabels(minor=m), locs, strict=False)
+                if lo - tol <= x <= hi + tol and t.get_visible() and t.get_text().strip()]
+    return out
+
+
+def _tick_boxes(axis) -> list:
+    """Window boxes of the tick labels `axis` draws (major and minor, in the view)."""
+    return [t.get_window_extent() for t in _drawn_ticklabels(axis, minor=True)]
 
 
 def tick_collisions(fig, *, draw: bool = True) -> list[tuple[int, str, int]]:
@@ -675,13 +682,7 @@ def _label_boxes(ax) -> list:
     """Window boxes of the visible, non-empty texts that label `ax` (ticks, labels, title)."""
     from matplotlib.text import Text
 
-    def drawn(axis, labels):  # the tick labels matplotlib draws: those inside the view
-        lo, hi = sorted(axis.get_view_interval())
-        tol = 1e-9 * max(1.0, abs(hi - lo))
-        loc = axis.get_ticklocs()
-        return [t for t, x in zip(labels, loc, strict=False) if lo - tol <= x <= hi + tol]
-
-    texts = [*drawn(ax.xaxis, ax.get_xticklabels()), *drawn(ax.yaxis, ax.get_yticklabels()),
+    texts = [*_drawn_ticklabels(ax.xaxis, minor=False), *_drawn_ticklabels(ax.yaxis, minor=False),
              ax.xaxis.label, ax.yaxis.label, ax.title, ax._left_title, ax._right_title]
     return [t.get_window_extent() for t in texts
             if isinstance(t, Text) and t.get_visible() and t.get_text().strip()]
