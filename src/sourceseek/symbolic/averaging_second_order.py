@@ -508,6 +508,7 @@ class SecondOrderLockedModel:
 
 
 _CACHE: dict = {}
+_FRAME_CACHE: dict = {}
 
 
 def second_order_locked_model(fld: Field | None = None,
@@ -554,12 +555,18 @@ def second_order_locked_model(fld: Field | None = None,
     # does): one derivation serves both readings of it
     eq_rd = dataclasses.replace(rd, washout_init="rest")
     fixed = () if values is None else fixed_values(fld, values)
-    key = (fld.name, sp.srepr(fld.expr), tuple(sorted((s.name, v) for s, v in
-                                                       fld.parameters.items())), eq_rd, fixed)
+    frame_key = (fld.name, sp.srepr(fld.expr), tuple(sorted((s.name, v) for s, v in
+                                                             fld.parameters.items())), eq_rd)
+    key = (*frame_key, fixed)
     if key not in _CACHE:
         with symbolic_time_limit("deriving the second-order phase-locked averaged model",
                                  DERIVATION_TIME_FACTOR * symbolic_timeout_s()):
-            _CACHE[key] = _derive(phase_locked_model(fld, eq_rd), fixed)
+            pl_eq = phase_locked_model(fld, eq_rd)
+            # the exact locked frame is symbolic in every parameter: one per field and
+            # reading, whatever parameters a derivation then fixes
+            if frame_key not in _FRAME_CACHE:
+                _FRAME_CACHE[frame_key] = locked_frame_system(pl_eq.field, pl_eq.reading, pl_eq)
+            _CACHE[key] = _derive(pl_eq, _FRAME_CACHE[frame_key], fixed)
     return dataclasses.replace(_CACHE[key], first=pl)
 
 
@@ -626,9 +633,8 @@ def _doubles(expr: sp.Expr) -> sp.Expr:
     return sp.Add(*[sp.Float(v) * m for m, v in values.items() if v != 0.0])
 
 
-def _derive(pl: PhaseLockedModel,
+def _derive(pl: PhaseLockedModel, sysd: dict,
             fixed: tuple[tuple[str, float], ...] = ()) -> SecondOrderLockedModel:
-    sysd = locked_frame_system(pl.field, pl.reading, pl)
     deg = sp.Poly(pl.field.expr, S.z1, S.z2).total_degree()
     fparams = tuple(sorted(pl.field.parameters, key=lambda s: s.name))
     subs = _fixed_subs(pl.field, fixed) if fixed else {}
